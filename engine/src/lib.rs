@@ -7,9 +7,11 @@
 //! - [`disks`]: the lazily updated disk state; [`init`]: the seeded initial state.
 //! - [`floor`]: floor waveforms and exact floor-contact times; [`predict`]: pair and
 //!   cell-wall times; [`collide`]: collision rules and the collapse remedy.
-//! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop.
+//! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop;
+//!   [`watchdog`]: stops a collapsing run instead of letting it spin.
 //! - [`stats`]: time averages with blocking errors; [`observe`]: the observables.
-//! - [`run`]: the driver of one run (sampling grid, checkpoints); [`results`]: its output.
+//! - [`run`]: the driver of one run (sampling grid, checkpoints); [`results`]: its output;
+//!   [`regime`]: warnings where a run left the regime the model describes.
 
 // `!(x < y)` is used on purpose: a NaN must fail every such check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -22,12 +24,14 @@ pub mod init;
 pub mod observe;
 pub mod predict;
 pub mod queue;
+pub mod regime;
 pub mod results;
 pub mod run;
 pub mod sim;
 pub mod spec;
 pub mod stats;
 pub mod theory;
+pub mod watchdog;
 
 pub use results::{Results, Scalar};
 pub use run::{Hooks, NoHooks, Run};

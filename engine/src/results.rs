@@ -79,6 +79,10 @@ pub struct Results {
     pub radial_temperature: Option<RadialTemperature>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub snapshots: Vec<Snapshot>,
+    /// Where the run left the regime the model describes (see [`crate::regime`]): the
+    /// numbers are what the engine computed, but they may not mean what the paper's do.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// Profiles in z: one row per bin (centres), up to the highest bin that held a disk.

@@ -200,8 +200,10 @@ impl Run {
             pair_correlation: None,
             radial_temperature: None,
             snapshots: Vec::new(),
+            warnings: Vec::new(),
         };
         self.observers.report(&mut out);
+        out.warnings = crate::regime::warnings(&self.spec, &out);
         out
     }
 }

@@ -15,6 +15,7 @@ use crate::init;
 use crate::predict::{self, Wall};
 use crate::queue::EventTree;
 use crate::spec::RunSpec;
+use crate::watchdog::Watchdog;
 use serde::{Deserialize, Serialize};
 
 /// What a pending event is.
@@ -99,6 +100,22 @@ pub enum EngineError {
     Init(String),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    #[error(
+        "inelastic collapse: {rate:.3e} events per disk per unit time at t = {time}, above \
+         collapse.max_event_rate = {max_rate:.1e}; the busiest disks are {disks:?}, around \
+         (x, z) = ({x:.2}, {z:.2}). Hard disks cannot follow a cluster collapsing or a bed \
+         come to rest in a crystal at contact (a static floor with inelastic disks ends so): \
+         use a collapse remedy (collapse.model = \"tc\" or \"velocity\") or drive the bed, \
+         or raise collapse.max_event_rate if this rate is genuine"
+    )]
+    Collapse {
+        rate: f64,
+        max_rate: f64,
+        time: f64,
+        disks: Vec<usize>,
+        x: f64,
+        z: f64,
+    },
 }
 
 /// The fixed parameters of a run, derived from its spec.
@@ -161,6 +178,7 @@ pub struct Simulation {
     clock: Clock,
     counters: Counters,
     tallies: Tallies,
+    watchdog: Watchdog,
 }
 
 /// The periodic image of a coordinate difference nearest to zero (period +∞: unchanged).
@@ -220,13 +238,14 @@ impl Simulation {
             floor,
             rules,
         };
-        Simulation::from_disks(p, disks, floor)
+        Simulation::from_disks(p, disks, floor, spec.collapse.max_event_rate)
     }
 
     fn from_disks(
         p: Params,
         disks: Vec<Disk>,
         floor: Option<Floor>,
+        max_event_rate: f64,
     ) -> Result<Simulation, EngineError> {
         let n = disks.len();
         let height = p.height.is_finite().then_some(p.height);
@@ -251,6 +270,7 @@ impl Simulation {
             now: 0.0,
             counters: Counters::default(),
             tallies: Tallies::default(),
+            watchdog: Watchdog::new(n, max_event_rate, 0.0),
         };
         for i in 0..n {
             sim.predict(i, false)?;
@@ -320,6 +340,11 @@ impl Simulation {
             self.now = te;
             self.counters.events += 1;
             self.handle(i)?;
+            if self.counters.events >= self.watchdog.next_check {
+                let now = self.time();
+                self.watchdog
+                    .check(self.counters.events, now, i, &self.disks)?;
+            }
         }
         if target > self.now {
             self.now = target;

@@ -172,6 +172,20 @@ pub struct Collapse {
     pub model: CollapseModel,
     pub t_c: f64,
     pub v_c: f64,
+    /// The watchdog's limit (`engine::watchdog`): events per disk per unit simulated time
+    /// above which the run stops with an error naming the collapsing disks. The default,
+    /// 10⁶, is 10⁴ times the rate of the paper's fluid and 10× the rate at which the
+    /// default TC model (t_c = 10⁻⁵) holds even a bed on a static floor. A safety guard,
+    /// not physics: it is not part of a run's identity, and is written out only when set.
+    #[serde(skip_serializing_if = "is_default_max_event_rate")]
+    pub max_event_rate: f64,
+}
+
+/// The default watchdog limit, events per disk per unit simulated time.
+pub const DEFAULT_MAX_EVENT_RATE: f64 = 1e6;
+
+fn is_default_max_event_rate(r: &f64) -> bool {
+    *r == DEFAULT_MAX_EVENT_RATE
 }
 
 impl Default for Collapse {
@@ -180,6 +194,7 @@ impl Default for Collapse {
             model: CollapseModel::Tc,
             t_c: 1e-5,
             v_c: 1e-4,
+            max_event_rate: DEFAULT_MAX_EVENT_RATE,
         }
     }
 }
@@ -432,6 +447,15 @@ impl RunSpec {
         let c = &self.collapse;
         finite_nonneg("collapse.t_c", c.t_c)?;
         finite_nonneg("collapse.v_c", c.v_c)?;
+        if !(c.max_event_rate > 0.0 && c.max_event_rate.is_finite()) {
+            return Err(err(
+                "collapse.max_event_rate",
+                format!(
+                    "{} must be positive and finite (1e300 turns the watchdog off)",
+                    c.max_event_rate
+                ),
+            ));
+        }
         let r = &self.run;
         finite_nonneg("run.warmup", r.warmup)?;
         positive("run.duration", r.duration)?;

@@ -235,6 +235,8 @@ pub struct StudyStatus {
     pub throughput_runs_per_hour: Option<f64>,
     pub eta_s: Option<f64>,
     pub failures: Vec<FailedRun>,
+    /// Finished runs whose results carry regime warnings (`engine::regime`).
+    pub warned: i64,
     /// What `status` collected from Slurm just now, with each array's queue states.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub slurm: Option<slurm::Collected>,
@@ -260,12 +262,13 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
                 count(*), avg(r.wall_s),
                 sum(CASE WHEN r.state = 'running'
                     THEN min(1.0, coalesce(r.simulated_time, 0) /
-                         (json_extract(r.spec, '$.run.warmup') + r.duration)) ELSE 0 END)
+                         (json_extract(r.spec, '$.run.warmup') + r.duration)) ELSE 0 END),
+                sum(r.warnings > 0)
          FROM study_runs s JOIN runs r ON r.id = s.run_id
          WHERE s.study = ?1 GROUP BY s.active, st",
     )?;
     let mut counts = std::collections::BTreeMap::new();
-    let (mut orphaned, mut total, mut running_frac) = (0, 0, 0.0);
+    let (mut orphaned, mut total, mut running_frac, mut warned) = (0, 0, 0.0, 0);
     let mut mean_wall = None;
     let rows = q.query_map([name], |r| {
         Ok((
@@ -274,15 +277,17 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
             r.get::<_, i64>(2)?,
             r.get::<_, Option<f64>>(3)?,
             r.get::<_, Option<f64>>(4)?,
+            r.get::<_, i64>(5)?,
         ))
     })?;
     for row in rows {
-        let (active, state, n, wall, frac) = row?;
+        let (active, state, n, wall, frac, w) = row?;
         if active == 0 {
             orphaned += n;
             continue;
         }
         total += n;
+        warned += w;
         if state == "done" {
             mean_wall = wall;
         }
@@ -325,6 +330,7 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         throughput_runs_per_hour: throughput,
         eta_s: eta,
         failures,
+        warned,
         slurm: None,
     })
 }
@@ -425,6 +431,13 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
             for a in collected.array_lines() {
                 println!("  {a}");
             }
+        }
+        if s.warned > 0 {
+            println!(
+                "  {} runs left the model's regime (collapse, solid layer): SELECT id, \
+                 json_extract(results, '$.warnings') FROM runs WHERE warnings > 0",
+                s.warned
+            );
         }
         for f in &s.failures {
             println!(

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 4] = [
+pub const MIGRATIONS: [(&str, &str); 5] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -26,6 +26,10 @@ pub const MIGRATIONS: [(&str, &str); 4] = [
     (
         "0004_view_families",
         include_str!("../../migrations/0004_view_families.sql"),
+    ),
+    (
+        "0005_warnings",
+        include_str!("../../migrations/0005_warnings.sql"),
     ),
 ];
 
@@ -540,7 +544,7 @@ pub fn finish_in(
         "UPDATE runs SET state = 'done', finished = ?2, simulated_time = ?3, measured_time = ?4,
              wall_s = ?5, cpu_s = ?6, events = ?7, collisions = ?8, engine_version = ?9,
              git_commit = ?10, rng = ?11, stop_reason = ?12, results = ?13, pid = NULL,
-             owner_pid = NULL, last_error = NULL
+             owner_pid = NULL, last_error = NULL, warnings = ?14
          WHERE id = ?1",
         params![
             id,
@@ -557,7 +561,8 @@ pub fn finish_in(
             serde_json::to_value(r.stop_reason)
                 .ok()
                 .and_then(|v| v.as_str().map(String::from)),
-            json
+            json,
+            results.warnings.len() as i64
         ],
     )?;
     tx.execute(

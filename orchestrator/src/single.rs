@@ -79,5 +79,8 @@ pub fn format_results(r: &Results) -> String {
     for (name, v) in &r.scalars {
         line(name, format!("{:.6e} ± {:.2e}", v.value, v.error));
     }
+    for w in &r.warnings {
+        line("warning", w.clone());
+    }
     out
 }

@@ -3,9 +3,14 @@
 //! floor, the energy drift of elastic cases, NaN (the engine stops with the disks and time)
 //! — under a wall-time budget, so a case that neither ends nor errs shows as too slow instead
 //! of spinning. One row per case.
+//!
+//! A case either must run to its duration, or must be stopped by the engine's collapse
+//! watchdog with an error naming the disks (a bed on a static floor comes to rest in a
+//! crystal at contact, which hard disks cannot follow). The regime column shows where the
+//! run left the model (`engine::regime`: collapse remedy busy, solid).
 
 use crate::error::Failure;
-use engine::{RunSpec, Simulation};
+use engine::{EngineError, RunSpec, Simulation};
 use std::time::Instant;
 
 /// One case of the matrix.
@@ -18,6 +23,16 @@ pub struct Case {
     pub conservative: bool,
     /// Start the clock this many time units late (late-clock check).
     pub late_start: f64,
+    pub expect: Expect,
+}
+
+/// How a case must end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Expect {
+    /// At its duration, with no overlap, nobody below the floor, energy kept if elastic.
+    Duration,
+    /// Stopped by the collapse watchdog (`engine::watchdog`), cleanly, with the disks named.
+    Watchdog,
 }
 
 /// What a case did.
@@ -33,6 +48,8 @@ pub struct Row {
     pub max_below_floor: f64,
     pub energy_drift: Option<f64>,
     pub remedy: u64,
+    /// Where the run left the model: "collapse x%", "solid", or empty.
+    pub regime: String,
     pub wall_s: f64,
     pub verdict: String,
 }
@@ -62,6 +79,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
         duration: t(duration),
         conservative,
         late_start: 0.0,
+        expect: Expect::Duration,
     };
     let mut v = vec![
         case(
@@ -145,15 +163,30 @@ pub fn cases(quick: bool) -> Vec<Case> {
             1000.0,
             false,
         ),
-        case(
-            "static floor, inelastic (collapses)",
-            bed(
-                "n_b = 40\nalpha_a = 0.9\nalpha_b = 0.5",
-                "[floor]\nwaveform = \"static\"",
-            ),
-            1000.0,
-            false,
-        ),
+        Case {
+            expect: Expect::Watchdog,
+            ..case(
+                "static floor, inelastic: comes to rest",
+                bed(
+                    "n_b = 40\nalpha_a = 0.9\nalpha_b = 0.5",
+                    "[floor]\nwaveform = \"static\"",
+                ),
+                1000.0,
+                false,
+            )
+        },
+        Case {
+            expect: Expect::Watchdog,
+            ..case(
+                "both alpha = 0.5, no collapse remedy",
+                bed(
+                    "n_b = 340\nalpha_a = 0.5\nalpha_b = 0.5",
+                    "[collapse]\nmodel = \"none\"",
+                ),
+                1000.0,
+                false,
+            )
+        },
         case(
             "static floor, elastic",
             bed(
@@ -203,6 +236,7 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
         max_below_floor: f64::NEG_INFINITY,
         energy_drift: None,
         remedy: 0,
+        regime: String::new(),
         wall_s: 0.0,
         verdict: String::new(),
     };
@@ -213,6 +247,7 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
             return row;
         }
     };
+    let n = sim.n_disks();
     if case.late_start > 0.0 {
         sim.offset_clock((case.late_start / sim.clock_unit()).round() as u64);
     }
@@ -222,14 +257,14 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
     let mut outcome = Ok(());
     for k in 1..=chunks {
         if let Err(e) = sim.advance_to(t0 + case.duration * k as f64 / chunks as f64) {
-            outcome = Err(e.to_string());
+            outcome = Err(e);
             break;
         }
         let (overlap, below) = sim.max_overlap();
         row.max_overlap = row.max_overlap.max(overlap);
         row.max_below_floor = row.max_below_floor.max(below);
         if start.elapsed().as_secs_f64() > budget_s {
-            outcome = Err(format!("over the {budget_s} s budget"));
+            row.verdict = format!("FAIL: over the {budget_s} s budget");
             break;
         }
     }
@@ -237,20 +272,40 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
     row.simulated = sim.time() - t0;
     row.events = c.events;
     row.collisions = c.collisions;
-    row.rate = c.collisions as f64 / (sim.n_disks() as f64 * row.simulated.max(1e-300));
+    row.rate = c.collisions as f64 / (n as f64 * row.simulated.max(1e-300));
     row.remedy = c.remedy_tc + c.remedy_velocity;
+    row.regime = [
+        engine::regime::collapse(&c).map(|_| {
+            format!(
+                "collapse {:.1}%",
+                100.0 * row.remedy as f64 / c.collisions as f64
+            )
+        }),
+        engine::regime::solid_box(&case.spec).map(|_| "solid".to_string()),
+    ]
+    .into_iter()
+    .flatten()
+    .collect::<Vec<_>>()
+    .join(", ");
     row.wall_s = start.elapsed().as_secs_f64();
     if case.conservative {
         row.energy_drift = Some((sim.energy() - e0).abs() / e0);
     }
-    row.verdict = match outcome {
-        Err(e) => format!("FAIL: {e}"),
-        Ok(()) if row.max_overlap > 1e-9 => format!("FAIL: overlap {:.1e}", row.max_overlap),
-        Ok(()) if row.max_below_floor > 1e-9 => {
+    if !row.verdict.is_empty() {
+        return row;
+    }
+    row.verdict = match (outcome, case.expect) {
+        (Err(EngineError::Collapse { disks, z, .. }), Expect::Watchdog) => {
+            format!("ok: watchdog stopped it, disks {disks:?} at z = {z:.2}")
+        }
+        (Err(e), _) => format!("FAIL: {e}"),
+        (Ok(()), Expect::Watchdog) => "FAIL: ran to its duration, expected a collapse".into(),
+        (Ok(()), _) if row.max_overlap > 1e-9 => format!("FAIL: overlap {:.1e}", row.max_overlap),
+        (Ok(()), _) if row.max_below_floor > 1e-9 => {
             format!("FAIL: below floor {:.1e}", row.max_below_floor)
         }
-        Ok(()) if row.energy_drift.is_some_and(|d| d > 1e-9) => "FAIL: energy drift".into(),
-        Ok(()) => "ok".into(),
+        (Ok(()), _) if row.energy_drift.is_some_and(|d| d > 1e-9) => "FAIL: energy drift".into(),
+        (Ok(()), _) => "ok".into(),
     };
     row
 }
@@ -258,12 +313,21 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
 /// The table.
 pub fn table(rows: &[Row]) -> String {
     let mut out = format!(
-        "{:<44} {:>9} {:>12} {:>10} {:>10} {:>10} {:>9} {:>9} {:>7}  verdict\n",
-        "case", "sim t", "events", "coll/disk/t", "overlap", "below", "E drift", "remedy", "wall s"
+        "{:<44} {:>9} {:>12} {:>10} {:>10} {:>10} {:>9} {:>9} {:>14} {:>7}  verdict\n",
+        "case",
+        "sim t",
+        "events",
+        "coll/disk/t",
+        "overlap",
+        "below",
+        "E drift",
+        "remedy",
+        "regime",
+        "wall s"
     );
     for r in rows {
         out.push_str(&format!(
-            "{:<44} {:>9.1} {:>12} {:>10.2} {:>10.1e} {:>10.1e} {:>9} {:>9} {:>7.1}  {}\n",
+            "{:<44} {:>9.1} {:>12} {:>10.2} {:>10.1e} {:>10.1e} {:>9} {:>9} {:>14} {:>7.1}  {}\n",
             r.case,
             r.simulated,
             r.events,
@@ -272,6 +336,7 @@ pub fn table(rows: &[Row]) -> String {
             r.max_below_floor,
             r.energy_drift.map_or("-".into(), |d| format!("{d:.1e}")),
             r.remedy,
+            if r.regime.is_empty() { "-" } else { &r.regime },
             r.wall_s,
             r.verdict
         ));
@@ -288,7 +353,7 @@ pub fn main(quick: bool) -> Result<(), Failure> {
         rows.push(run(&case, budget));
     }
     print!("{}", table(&rows));
-    if rows.iter().any(|r| r.verdict != "ok") {
+    if rows.iter().any(|r| !r.verdict.starts_with("ok")) {
         return Err(Failure::Runtime(
             "some stress cases failed (see the verdicts)".into(),
         ));

@@ -313,13 +313,17 @@ fn one_line(s: &str) -> String {
 }
 
 /// The canonical JSON of a point: the resolved spec without seed, duration, target error
-/// and checkpoint interval, keys sorted.
+/// and checkpoint interval (and the collapse watchdog's limit), keys sorted.
 pub fn point_json(spec: &RunSpec) -> String {
     let mut v = serde_json::to_value(spec.resolved()).expect("a spec always serialises");
     if let Some(run) = v.get_mut("run").and_then(|r| r.as_object_mut()) {
         for k in ["seed", "duration", "target_error", "checkpoint_every"] {
             run.remove(k);
         }
+    }
+    // The watchdog's limit is a safety guard, not physics.
+    if let Some(c) = v.get_mut("collapse").and_then(|c| c.as_object_mut()) {
+        c.remove("max_event_rate");
     }
     serde_json::to_string(&v).expect("a value always serialises")
 }

@@ -1,0 +1,173 @@
+//! The collapse watchdog: a run always ends, at its duration or with an error that names
+//! the disks involved.
+//!
+//! Inelastic collapse (infinitely many collisions in a finite time, McNamara & Young 1994),
+//! a bed come to rest in a crystal at contact, or any round-off loop that stops the clock
+//! would otherwise leave a run spinning. Every `window` events the watchdog compares the
+//! event rate per disk per unit simulated time with `collapse.max_event_rate`. A window
+//! over the limit opens a suspect window, in which the watchdog counts the events of each
+//! disk; if that window is over the limit too, the run stops with [`EngineError::Collapse`]
+//! naming the disks with the most events (the collapsing cluster). Otherwise it costs one
+//! integer comparison per event, and no memory.
+
+use crate::disks::Disk;
+use crate::sim::EngineError;
+use serde::{Deserialize, Serialize};
+
+/// Events per disk between two checks.
+const EVENTS_PER_DISK_PER_WINDOW: u64 = 100;
+
+/// How many disks a collapse error names.
+const NAMED: usize = 8;
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Watchdog {
+    /// Events per disk per unit simulated time above which the run stops.
+    max_rate: f64,
+    /// Events between checks.
+    window: u64,
+    /// Event count at which [`Watchdog::check`] is next due.
+    pub next_check: u64,
+    /// Event count and absolute time at the start of the current window.
+    last_events: u64,
+    last_time: f64,
+    /// Events of each disk in a suspect window (one after a window over the limit).
+    suspect: Option<Vec<u32>>,
+}
+
+impl Watchdog {
+    pub fn new(n: usize, max_rate: f64, time: f64) -> Watchdog {
+        let window = EVENTS_PER_DISK_PER_WINDOW * n.max(1) as u64;
+        Watchdog {
+            max_rate,
+            window,
+            next_check: window,
+            last_events: 0,
+            last_time: time,
+            suspect: None,
+        }
+    }
+
+    /// Called when `events` reaches `next_check`, after disk `disk`'s event; `time` is
+    /// absolute.
+    pub fn check(
+        &mut self,
+        events: u64,
+        time: f64,
+        disk: usize,
+        disks: &[Disk],
+    ) -> Result<(), EngineError> {
+        if let Some(busy) = &mut self.suspect {
+            busy[disk] += 1;
+            if events < self.last_events + self.window {
+                self.next_check = events + 1;
+                return Ok(());
+            }
+        }
+        let elapsed = time - self.last_time;
+        let rate = if elapsed > 0.0 {
+            (events - self.last_events) as f64 / (disks.len() as f64 * elapsed)
+        } else {
+            f64::INFINITY
+        };
+        self.last_events = events;
+        self.last_time = time;
+        let over = rate > self.max_rate;
+        match self.suspect.take() {
+            Some(busy) if over => return Err(self.collapse(rate, time, &busy, disks)),
+            None if over => {
+                // Count every event of the next window.
+                self.suspect = Some(vec![0; disks.len()]);
+                self.next_check = events + 1;
+            }
+            _ => self.next_check = events + self.window,
+        }
+        Ok(())
+    }
+
+    /// The error naming the busiest disks of the suspect window, at most [`NAMED`], busiest
+    /// first (ties to the lower index), and their mean position.
+    fn collapse(&self, rate: f64, time: f64, busy: &[u32], disks: &[Disk]) -> EngineError {
+        let mut order: Vec<usize> = (0..busy.len()).filter(|&i| busy[i] > 0).collect();
+        order.sort_by(|&a, &b| busy[b].cmp(&busy[a]).then(a.cmp(&b)));
+        order.truncate(NAMED);
+        let k = order.len().max(1) as f64;
+        let (x, z) = order.iter().fold((0.0, 0.0), |(x, z), &i| {
+            (x + disks[i].x / k, z + disks[i].z / k)
+        });
+        EngineError::Collapse {
+            rate,
+            max_rate: self.max_rate,
+            time,
+            disks: order,
+            x,
+            z,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn disk(count: u64) -> Disk {
+        Disk {
+            x: 1.0,
+            z: 2.0,
+            vx: 0.0,
+            vz: 0.0,
+            t: 0.0,
+            last: 0.0,
+            count,
+            species: 0,
+        }
+    }
+
+    /// Feeds `k` events of the disks `who` (cycled) spread evenly over `dt`.
+    fn feed(
+        w: &mut Watchdog,
+        events: &mut u64,
+        t: &mut f64,
+        k: u64,
+        dt: f64,
+        who: &[usize],
+    ) -> Result<(), EngineError> {
+        let disks = vec![disk(0); 3];
+        for e in 0..k {
+            *events += 1;
+            *t += dt / k as f64;
+            if *events >= w.next_check {
+                w.check(*events, *t, who[e as usize % who.len()], &disks)?;
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn two_windows_over_the_limit_name_the_busiest_disks() {
+        // Limit 10 per disk per unit time, 3 disks, windows of 300 events.
+        let mut w = Watchdog::new(3, 10.0, 0.0);
+        let (mut events, mut t) = (0, 0.0);
+        // 300 events in 20 time units: 5 per disk per unit, fine.
+        assert!(feed(&mut w, &mut events, &mut t, 300, 20.0, &[0, 1, 2]).is_ok());
+        // 300 more in 1 unit: 100 per disk per unit, suspect; then disk 2 twice as busy as 0.
+        assert!(feed(&mut w, &mut events, &mut t, 300, 1.0, &[0, 1, 2]).is_ok());
+        match feed(&mut w, &mut events, &mut t, 300, 1.0, &[2, 0, 2]) {
+            Err(EngineError::Collapse { disks, rate, .. }) => {
+                assert_eq!(disks, vec![2, 0], "disk 1 had no events");
+                assert!((rate - 100.0).abs() < 1e-6, "{rate}");
+            }
+            other => panic!("expected a collapse, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_single_burst_is_forgiven_and_a_frozen_clock_is_not() {
+        let mut w = Watchdog::new(3, 10.0, 0.0);
+        let (mut events, mut t) = (0, 0.0);
+        assert!(feed(&mut w, &mut events, &mut t, 300, 1.0, &[0]).is_ok()); // burst
+        assert!(feed(&mut w, &mut events, &mut t, 300, 100.0, &[0]).is_ok()); // calm
+        assert!(feed(&mut w, &mut events, &mut t, 300, 1.0, &[1]).is_ok()); // burst
+        assert!(feed(&mut w, &mut events, &mut t, 300, 0.0, &[1]).is_err()); // frozen
+    }
+}
