@@ -129,6 +129,10 @@ enum Command {
         /// Every case at a tenth of its length.
         #[arg(long)]
         quick: bool,
+        /// Instead of the matrix: one long Fig. 1b run of this many pair collisions (e.g.
+        /// 1e9), audited every 10^7 collisions (overlap, floor, NaN), with a line per audit.
+        #[arg(long, value_name = "COLLISIONS")]
+        long: Option<f64>,
     },
     /// Internal: run one job read from stdin, reporting JSON lines on stdout.
     #[command(hide = true)]
@@ -305,7 +309,11 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         Command::Export { name, csv } => commands::export(&name, db, &csv),
         Command::Collect { name } => slurm::collect_command(db, name.as_deref()),
         Command::Worker { job, result } => worker::main(job.as_deref(), result.as_deref()),
-        Command::Stress { quick } => orchestrator::stress::main(quick),
+        Command::Stress { quick, long: None } => orchestrator::stress::main(quick),
+        Command::Stress {
+            long: Some(collisions),
+            ..
+        } => orchestrator::stress::long(collisions as u64, 10_000_000),
         Command::Claims { study, markdown } => orchestrator::claims::claims(db, &study, markdown),
         Command::Plot { what, out, study } => {
             let written = orchestrator::plot::plot(&what, db, &out, study.as_deref())?;

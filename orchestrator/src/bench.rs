@@ -218,7 +218,7 @@ pub fn run_observed(name: &str, spec: &RunSpec) -> Result<Row, Failure> {
 
 /// Advances until `n` more pair collisions have happened (a little more: the last step
 /// ends at a time, not at a collision). Steps are sized from the rate seen so far.
-fn advance_collisions(sim: &mut Simulation, n: u64) -> Result<(), EngineError> {
+pub fn advance_collisions(sim: &mut Simulation, n: u64) -> Result<(), EngineError> {
     let c0 = sim.counters().collisions;
     let mut dt = 1e-3;
     loop {

@@ -360,3 +360,48 @@ pub fn main(quick: bool) -> Result<(), Failure> {
     }
     Ok(())
 }
+
+/// `study stress --long N`: the Fig. 1b bed for `total` pair collisions, audited every
+/// `every` collisions (largest overlap, deepest disk below the floor; NaN and collapse stop
+/// the engine with the disks named). One line per audit on stderr, a summary on stdout.
+pub fn long(total: u64, every: u64) -> Result<(), Failure> {
+    let spec = bed("n_b = 40\nalpha_a = 1.0\nalpha_b = 0.5", "");
+    let mut sim = Simulation::new(&spec)?;
+    let start = Instant::now();
+    let (mut overlap, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    while sim.counters().collisions < total {
+        crate::bench::advance_collisions(&mut sim, every)?;
+        let (o, b) = sim.max_overlap();
+        overlap = overlap.max(o);
+        below = below.max(b);
+        let c = sim.counters();
+        eprintln!(
+            "{:.3e} collisions, t = {:.4e}, overlap {o:.1e} (worst {overlap:.1e}), below floor \
+             {b:.1e} (worst {below:.1e}), remedy {}, rebases {}, wall {:.0} s",
+            c.collisions as f64,
+            sim.time(),
+            c.remedy_tc + c.remedy_velocity,
+            c.rebases,
+            start.elapsed().as_secs_f64()
+        );
+    }
+    let c = sim.counters();
+    let wall = start.elapsed().as_secs_f64();
+    println!(
+        "Fig. 1b, {} pair collisions ({} events) to t = {:.4e} in {wall:.0} s ({:.3e} collisions/s): \
+         largest overlap {overlap:.1e} σ, deepest below the floor {below:.1e} σ, remedy fired {} \
+         times, clock rebased {} times",
+        c.collisions,
+        c.events,
+        sim.time(),
+        c.collisions as f64 / wall,
+        c.remedy_tc + c.remedy_velocity,
+        c.rebases
+    );
+    if overlap > 1e-9 || below > 1e-9 {
+        return Err(Failure::Runtime(format!(
+            "audit failed: overlap {overlap:.1e}, below the floor {below:.1e}"
+        )));
+    }
+    Ok(())
+}
