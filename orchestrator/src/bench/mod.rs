@@ -7,6 +7,12 @@
 //! beds). Each engine case builds its system, runs a warm-up that is not timed, then times
 //! a fixed number of pair collisions. Compare ratios from one invocation: the machines here
 //! are shared and noisy.
+//!
+//! Beside the engine's speed: [`accuracy`], run time against statistical error for Fig. 1b,
+//! and [`paper`], what the whole paper costs (run only with `--only paper`).
+
+pub mod accuracy;
+pub mod paper;
 
 use crate::error::Failure;
 use engine::{Counters, EngineError, RunSpec, Simulation};
@@ -410,7 +416,9 @@ fn progress(rows: &[Row]) {
 }
 
 /// `study bench`: every case whose name contains `only` (all when `None`), the table on
-/// stdout (and as CSV to `csv`), progress on stderr, then `study status` timed.
+/// stdout (and as CSV to `csv`), progress on stderr; then run time against error
+/// ("accuracy", CSV beside as `*.accuracy.csv`), `study status` timed ("status"), and, only
+/// with `only = "paper"`, the whole paper.
 pub fn main(
     quick: bool,
     csv_path: Option<&std::path::Path>,
@@ -444,9 +452,40 @@ pub fn main(
     }
     print!("{}", table(&rows));
     print!("{}", summary(&rows));
+    let write = |path: &std::path::Path, text: String| {
+        std::fs::write(path, text).map_err(|e| Failure::Runtime(format!("{}: {e}", path.display())))
+    };
     if let Some(path) = csv_path {
-        std::fs::write(path, csv(&rows))
-            .map_err(|e| Failure::Runtime(format!("{}: {e}", path.display())))?;
+        write(path, csv(&rows))?;
+    }
+    if wanted("accuracy") {
+        let mut acc = Vec::new();
+        for s in accuracy::settings(quick) {
+            eprint!("running accuracy: Fig. 1b, {} ...", s.name);
+            acc.push(accuracy::run(&s)?);
+            eprintln!(" {:.1} s", acc.last().map_or(0.0, |r| r.wall_s));
+        }
+        println!();
+        print!("{}", accuracy::table(&acc));
+        if let Some(path) = csv_path {
+            write(&path.with_extension("accuracy.csv"), accuracy::csv(&acc))?;
+        }
+    }
+    if only == Some("paper") {
+        let dir = std::env::temp_dir().join(format!("study-bench-paper-{}", std::process::id()));
+        eprintln!(
+            "running the whole paper (studies/paper.toml) into {} ...",
+            dir.display()
+        );
+        let c = paper::run(std::path::Path::new("studies/paper.toml"), &dir)?;
+        println!(
+            "whole paper: {} runs, {:.1} min wall on this machine, {:.2} core-hours (CPU), \
+             {:.2} run-hours",
+            c.runs,
+            c.wall_s / 60.0,
+            c.core_hours,
+            c.run_wall_hours
+        );
     }
     if wanted("status") {
         let n_status = if quick { 10_000 } else { 100_000 };
