@@ -349,14 +349,7 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
     let conn = db::open_read_only(db_path)?;
     let names: Vec<String> = match name {
         Some(n) => {
-            let exists: i64 = conn
-                .query_row("SELECT count(*) FROM studies WHERE name = ?1", [n], |r| {
-                    r.get(0)
-                })
-                .map_err(sql_err(db_path))?;
-            if exists == 0 {
-                return Err(Failure::input(db_path, format!("no study named `{n}`")));
-            }
+            db::require_study(&conn, db_path, n)?;
             vec![n.to_string()]
         }
         None => {
@@ -496,16 +489,7 @@ pub fn cancel(name: &str, db_path: &Path) -> Result<(), Failure> {
 /// `study retry NAME`: failed runs go back to pending with a fresh attempt count.
 pub fn retry(name: &str, db_path: &Path) -> Result<(), Failure> {
     let conn = db::open(db_path)?;
-    let exists: i64 = conn
-        .query_row(
-            "SELECT count(*) FROM studies WHERE name = ?1",
-            [name],
-            |r| r.get(0),
-        )
-        .map_err(sql_err(db_path))?;
-    if exists == 0 {
-        return Err(Failure::input(db_path, format!("no study named `{name}`")));
-    }
+    db::require_study(&conn, db_path, name)?;
     let n = conn
         .execute(
             "UPDATE runs SET state = 'pending', attempts = 0, last_error = NULL
@@ -619,16 +603,7 @@ const EXPORT_TABLES: [&str; 7] = [
 /// `study export NAME --csv DIR`: the study's tables as CSV files.
 pub fn export(name: &str, db_path: &Path, dir: &Path) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
-    let exists: i64 = conn
-        .query_row(
-            "SELECT count(*) FROM studies WHERE name = ?1",
-            [name],
-            |r| r.get(0),
-        )
-        .map_err(sql_err(db_path))?;
-    if exists == 0 {
-        return Err(Failure::input(db_path, format!("no study named `{name}`")));
-    }
+    db::require_study(&conn, db_path, name)?;
     std::fs::create_dir_all(dir).map_err(|e| Failure::input(dir, e))?;
     for table in EXPORT_TABLES {
         let (key, cols) = if table == "runs" {

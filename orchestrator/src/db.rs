@@ -9,6 +9,21 @@ use engine::results::Results;
 use rusqlite::{Connection, OpenFlags, OptionalExtension, TransactionBehavior, params};
 use std::path::{Path, PathBuf};
 
+/// Fails with a bad-input error unless the database at `db_path` holds a study `name`.
+pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<(), Failure> {
+    let exists: i64 = conn
+        .query_row(
+            "SELECT count(*) FROM studies WHERE name = ?1",
+            [name],
+            |r| r.get(0),
+        )
+        .map_err(|e| Failure::Runtime(format!("{}: {e}", db_path.display())))?;
+    if exists == 0 {
+        return Err(Failure::input(db_path, format!("no study named `{name}`")));
+    }
+    Ok(())
+}
+
 /// `PRAGMA application_id` of our databases ("VGR1").
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 

@@ -58,14 +58,7 @@ pub fn collect_for_status(
 pub fn collect_command(db_path: &Path, name: Option<&str>) -> Result<(), Failure> {
     let ro = db::open_read_only(db_path)?;
     if let Some(n) = name {
-        let exists: i64 = ro
-            .query_row("SELECT count(*) FROM studies WHERE name = ?1", [n], |r| {
-                r.get(0)
-            })
-            .map_err(sql(db_path))?;
-        if exists == 0 {
-            return Err(Failure::input(db_path, format!("no study named `{n}`")));
-        }
+        db::require_study(&ro, db_path, n)?;
     }
     let names: Vec<String> = match name {
         Some(n) => vec![n.to_string()],
