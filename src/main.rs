@@ -133,6 +133,9 @@ enum Command {
         /// 1e9), audited every 10^7 collisions (overlap, floor, NaN), with a line per audit.
         #[arg(long, value_name = "COLLISIONS")]
         long: Option<f64>,
+        /// Only the cases whose name contains this text.
+        #[arg(long, value_name = "TEXT")]
+        only: Option<String>,
     },
     /// Internal: run one job read from stdin, reporting JSON lines on stdout.
     #[command(hide = true)]
@@ -309,7 +312,11 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         Command::Export { name, csv } => commands::export(&name, db, &csv),
         Command::Collect { name } => slurm::collect_command(db, name.as_deref()),
         Command::Worker { job, result } => worker::main(job.as_deref(), result.as_deref()),
-        Command::Stress { quick, long: None } => orchestrator::stress::main(quick),
+        Command::Stress {
+            quick,
+            long: None,
+            only,
+        } => orchestrator::stress::main(quick, only.as_deref()),
         Command::Stress {
             long: Some(collisions),
             ..

@@ -97,13 +97,13 @@ pub fn cases(quick: bool) -> Vec<Case> {
         case(
             "N_B = 680 (all B), alpha_B = 0.5",
             bed("n_b = 680\nalpha_a = 1.0\nalpha_b = 0.5", ""),
-            2000.0,
+            500.0,
             false,
         ),
         case(
             "both inelastic, alpha = 0.5",
             bed("n_b = 340\nalpha_a = 0.5\nalpha_b = 0.5", ""),
-            2000.0,
+            500.0,
             false,
         ),
         case(
@@ -130,7 +130,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "n_total = 10000\nn_b = 500\nalpha_a = 1.0\nalpha_b = 0.5",
                 "",
             ),
-            200.0,
+            20.0,
             false,
         ),
         case(
@@ -344,11 +344,14 @@ pub fn table(rows: &[Row]) -> String {
     out
 }
 
-/// `study stress`.
-pub fn main(quick: bool) -> Result<(), Failure> {
+/// `study stress`: the cases whose name contains `only` (all when `None`).
+pub fn main(quick: bool, only: Option<&str>) -> Result<(), Failure> {
     let budget = if quick { 20.0 } else { 120.0 };
     let mut rows = Vec::new();
     for case in cases(quick) {
+        if only.is_some_and(|o| !case.name.contains(o)) {
+            continue;
+        }
         eprintln!("stress: {} ...", case.name);
         rows.push(run(&case, budget));
     }
