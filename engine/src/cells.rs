@@ -28,6 +28,11 @@ pub struct Cells {
     prev: Vec<u32>,
     /// The cell of each disk.
     cell: Vec<u32>,
+    /// (column, row) of each disk's cell: `cell` split once when the disk moves, so the
+    /// event loop never divides by `nx` (a division is tens of cycles on the critical path
+    /// of every prediction). Derived from `cell`, so not saved: see [`Cells::restore_coords`].
+    #[serde(skip)]
+    coords: Vec<[u32; 2]>,
 }
 
 impl Cells {
@@ -54,6 +59,7 @@ impl Cells {
             next: vec![NONE; n],
             prev: vec![NONE; n],
             cell: vec![NONE; n],
+            coords: vec![[NONE; 2]; n],
         }
     }
 
@@ -86,8 +92,26 @@ impl Cells {
     /// (column, row) of disk i.
     #[inline]
     pub fn cell_of(&self, i: usize) -> (usize, usize) {
-        let c = self.cell[i] as usize;
-        (c % self.nx, c / self.nx)
+        let [col, row] = self.coords[i];
+        (col as usize, row as usize)
+    }
+
+    /// Rebuilds the (column, row) of every disk from its cell index (after deserialising,
+    /// which does not store them).
+    pub fn restore_coords(&mut self) {
+        let nx = self.nx;
+        self.coords = self
+            .cell
+            .iter()
+            .map(|&c| {
+                if c == NONE {
+                    [NONE; 2]
+                } else {
+                    let c = c as usize;
+                    [(c % nx) as u32, (c / nx) as u32]
+                }
+            })
+            .collect();
     }
 
     pub fn insert(&mut self, i: usize, col: usize, row: usize) {
@@ -101,6 +125,7 @@ impl Cells {
         }
         self.head[c] = i as u32;
         self.cell[i] = c as u32;
+        self.coords[i] = [col as u32, row as u32];
     }
 
     pub fn remove(&mut self, i: usize) {
@@ -114,6 +139,7 @@ impl Cells {
             self.prev[n as usize] = p;
         }
         self.cell[i] = NONE;
+        self.coords[i] = [NONE; 2];
     }
 
     /// Moves disk i to another cell.
@@ -124,35 +150,29 @@ impl Cells {
 
     /// Calls `f` for every disk in the 3×3 block of cells around (col, row), including the
     /// centre cell; columns wrap, rows wrap in a periodic box and are clipped in an open one.
+    /// Order: rows from below, columns from the left, each cell's list from its head (the
+    /// order decides which of two exactly simultaneous contacts is taken).
     #[inline]
     pub fn for_neighbours(&self, col: usize, row: usize, mut f: impl FnMut(usize)) {
+        let nx = self.nx;
         let cols = [
-            if col == 0 { self.nx - 1 } else { col - 1 },
+            if col == 0 { nx - 1 } else { col - 1 },
             col,
-            if col + 1 == self.nx { 0 } else { col + 1 },
+            if col + 1 == nx { 0 } else { col + 1 },
         ];
-        let mut rows = [usize::MAX; 3];
-        if self.periodic_z {
-            rows = [
-                if row == 0 { self.nz - 1 } else { row - 1 },
-                row,
-                if row + 1 == self.nz { 0 } else { row + 1 },
-            ];
+        let (rows, first, end) = if self.periodic_z {
+            let below = if row == 0 { self.nz - 1 } else { row - 1 };
+            let above = if row + 1 == self.nz { 0 } else { row + 1 };
+            ([below, row, above], 0, 3)
         } else {
-            if row > 0 {
-                rows[0] = row - 1;
-            }
-            rows[1] = row;
-            if row + 1 < self.nz {
-                rows[2] = row + 1;
-            }
-        }
-        for &r in &rows {
-            if r == usize::MAX {
-                continue;
-            }
+            let first = usize::from(row == 0);
+            let end = if row + 1 < self.nz { 3 } else { 2 };
+            ([row.wrapping_sub(1), row, row + 1], first, end)
+        };
+        for &r in &rows[first..end] {
+            let heads = &self.head[r * nx..(r + 1) * nx];
             for &c in &cols {
-                let mut j = self.head[r * self.nx + c];
+                let mut j = heads[c];
                 while j != NONE {
                     f(j as usize);
                     j = self.next[j as usize];
@@ -194,7 +214,8 @@ impl Cells {
         4 * (self.head.capacity()
             + self.next.capacity()
             + self.prev.capacity()
-            + self.cell.capacity())
+            + self.cell.capacity()
+            + 2 * self.coords.capacity())
     }
 }
 

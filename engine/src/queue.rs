@@ -69,38 +69,34 @@ impl EventTree {
     /// side the path comes from is as good as random).
     #[inline]
     pub fn set(&mut self, i: usize, t: f64) {
-        // The leaf of the event just taken wins every node on its path: all of them change.
-        // Any other leaf's walk may stop early.
-        let all_the_way = self.nodes[1].leaf as usize == i;
+        let nodes = &mut self.nodes[..];
         let mut k = i + self.leaves;
         let mut cur = Node {
             time: t,
             leaf: i as u32,
         };
-        self.nodes[k] = cur;
-        while k > 1 {
-            let sibling = self.nodes[k ^ 1];
-            // `earlier(left, right)`: the right one wins only if strictly earlier.
-            let cur_is_left = k & 1 == 0;
-            let sibling_wins = (cur_is_left & (sibling.time < cur.time))
-                | (!cur_is_left & !(cur.time < sibling.time));
-            // (Selected as integers: x86 has conditional moves for those only.)
-            cur = Node {
-                time: f64::from_bits(std::hint::select_unpredictable(
-                    sibling_wins,
-                    sibling.time.to_bits(),
-                    cur.time.to_bits(),
-                )),
-                leaf: std::hint::select_unpredictable(sibling_wins, sibling.leaf, cur.leaf),
-            };
-            k >>= 1;
-            let old = &mut self.nodes[k];
-            // Same winner, and not the leaf that changed: its time is unchanged too, and
-            // so is every node above.
-            if !all_the_way && old.leaf == cur.leaf && cur.leaf as usize != i {
-                break;
+        // The leaf of the event just taken (the usual caller) wins every node on its path:
+        // all of them change, so that walk needs no test for stopping.
+        let all_the_way = nodes[1].leaf as usize == i;
+        nodes[k] = cur;
+        if all_the_way {
+            while k > 1 {
+                cur = match_up(cur, nodes[k ^ 1], k);
+                k >>= 1;
+                nodes[k] = cur;
             }
-            *old = cur;
+        } else {
+            while k > 1 {
+                cur = match_up(cur, nodes[k ^ 1], k);
+                k >>= 1;
+                let old = &mut nodes[k];
+                // Same winner, and not the leaf that changed: its time is unchanged too,
+                // and so is every node above.
+                if old.leaf == cur.leaf && cur.leaf as usize != i {
+                    break;
+                }
+                *old = cur;
+            }
         }
     }
 
@@ -128,6 +124,25 @@ impl EventTree {
             node.time -= shift;
         }
         self.rebuild();
+    }
+}
+
+/// The winner of node `k` (on the path being restored, holding `cur`) against its
+/// `sibling`: as [`earlier`], with the sides told by k's parity, and without a branch
+/// (which side wins is as good as random, so a branch would be mispredicted half the time).
+#[inline]
+fn match_up(cur: Node, sibling: Node, k: usize) -> Node {
+    // `earlier(left, right)`: the right one wins only if strictly earlier.
+    let cur_is_left = k & 1 == 0;
+    let sibling_wins =
+        (cur_is_left & (sibling.time < cur.time)) | (!cur_is_left & !(cur.time < sibling.time));
+    Node {
+        // The winner's time is the smaller one (equal on a tie; times are never NaN and
+        // never −0). Taken by `min`, which compiles to `minsd`: LLVM turns a select of the
+        // time into a branch even through `select_unpredictable` and integer bits.
+        time: cur.time.min(sibling.time),
+        // (Selected as integers: x86 has conditional moves for those only.)
+        leaf: std::hint::select_unpredictable(sibling_wins, sibling.leaf, cur.leaf),
     }
 }
 

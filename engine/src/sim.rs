@@ -513,27 +513,45 @@ impl Simulation {
             partner: NONE,
             partner_count: 0,
         };
-        let sigma2 = self.p.sigma2;
+        let (sigma2, width, height) = (self.p.sigma2, self.p.width, self.p.height);
+        let (half_g, periodic_z) = (0.5 * g, self.cells.periodic_z);
+        let disks = &self.disks;
+        // The earliest contact among the neighbours: partner and its count. Written out
+        // rather than through `position_at`/`separation` to hoist the constants and to
+        // skip the vertical minimum image of an open box (the identity there); the
+        // arithmetic of each pair is the same operation for operation.
+        let (mut best_t, mut best_j) = (best.time, NONE);
         self.cells.for_neighbours(col, row, |j| {
             if j == i {
                 return;
             }
-            let dj = &self.disks[j];
-            let (xj, zj) = dj.position_at(now, g);
-            let (dx, dz) = self.separation(d.x, d.z, xj, zj);
-            let (dvx, dvz) = (d.vx - dj.vx, d.vz - dj.vz_at(now, g));
+            let dj = &disks[j];
+            let dt = now - dj.t;
+            let xj = dj.x + dj.vx * dt;
+            let zj = dj.z + (dj.vz - half_g * dt) * dt;
+            let dx = minimum_image(d.x - xj, width);
+            let dz = if periodic_z {
+                minimum_image(d.z - zj, height)
+            } else {
+                d.z - zj
+            };
+            let (dvx, dvz) = (d.vx - dj.vx, d.vz - (dj.vz - g * dt));
             if let Some(tau) = predict::pair_time(dx, dz, dvx, dvz, sigma2) {
                 let t = now + tau;
-                if t < best.time {
-                    best = Event {
-                        time: t,
-                        kind: Kind::Pair,
-                        partner: j as u32,
-                        partner_count: dj.count,
-                    };
+                if t < best_t {
+                    best_t = t;
+                    best_j = j as u32;
                 }
             }
         });
+        if best_j != NONE {
+            best = Event {
+                time: best_t,
+                kind: Kind::Pair,
+                partner: best_j,
+                partner_count: self.disks[best_j as usize].count,
+            };
+        }
         if row == 0
             && let Some(floor) = self.floor()
             && let Some(t) =
@@ -633,6 +651,7 @@ impl Simulation {
     pub fn restore(bytes: &[u8]) -> Result<Simulation, EngineError> {
         let mut sim: Simulation =
             postcard::from_bytes(bytes).map_err(|e| EngineError::Checkpoint(e.to_string()))?;
+        sim.cells.restore_coords();
         sim.queue = EventTree::from_times(sim.events.iter().map(|e| e.time));
         Ok(sim)
     }
