@@ -1,15 +1,24 @@
 //! Cell lists: columns periodic in x, rows that grow upward as disks climb (open box) or
 //! wrap (periodic box). Cells are at least one diameter on a side, so two touching disks
-//! are always in the same or adjacent cells; each cell keeps a doubly linked list of its
-//! disks so moving a disk costs O(1) and allocates nothing.
+//! are always in the same or adjacent cells.
+//!
+//! Each cell keeps its disks in a small fixed block of slots (newest first), so the 3×3
+//! block around a disk is gathered by nine fixed-size copies and one running count, with
+//! no branch per disk or per cell: the event loop's costliest mispredictions were the ends
+//! of per-cell linked lists. A block that fills up doubles every cell's slots (rare, and
+//! only ever growing). Checkpoints store the linked-list form of earlier versions.
 
 use serde::{Deserialize, Serialize};
 
-/// Marks the end of a list.
+/// Marks an empty slot or the end of a list.
 pub const NONE: u32 = u32::MAX;
+
+/// Slots are copied in chunks of this many: a cell's capacity is a multiple of it.
+const CHUNK: usize = 4;
 
 /// Cell geometry and membership.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(into = "CellLists", from = "CellLists")]
 pub struct Cells {
     /// Number of columns (≥ 3) and their width L_x / nx ≥ σ.
     pub nx: usize,
@@ -22,17 +31,101 @@ pub struct Cells {
     /// Box width, and height of a periodic box (the exact upper walls of the last cells).
     pub width: f64,
     pub height: f64,
-    /// First disk of each cell, row-major (`row * nx + col`).
-    head: Vec<u32>,
-    next: Vec<u32>,
-    prev: Vec<u32>,
+    /// Slots per cell, a multiple of `CHUNK`.
+    cap: usize,
+    /// The disks of each cell (row-major, `row * nx + col`), `cap` slots per cell, newest
+    /// first (the order of the former linked lists); slots past `count` are unused.
+    slots: Vec<u32>,
+    /// Number of disks in each cell.
+    count: Vec<u16>,
     /// The cell of each disk.
     cell: Vec<u32>,
     /// (column, row) of each disk's cell: `cell` split once when the disk moves, so the
     /// event loop never divides by `nx` (a division is tens of cycles on the critical path
-    /// of every prediction). Derived from `cell`, so not saved: see [`Cells::restore_coords`].
-    #[serde(skip)]
+    /// of every prediction).
     coords: Vec<[u32; 2]>,
+}
+
+/// How cells are saved: per-cell doubly linked lists, as the engine kept them before the
+/// slots, so checkpoints written by either version restore in the other.
+#[derive(Serialize, Deserialize)]
+struct CellLists {
+    nx: usize,
+    cell_w: f64,
+    nz: usize,
+    cell_h: f64,
+    periodic_z: bool,
+    width: f64,
+    height: f64,
+    /// First disk of each cell.
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+impl From<Cells> for CellLists {
+    fn from(c: Cells) -> CellLists {
+        let n = c.cell.len();
+        let (mut head, mut next, mut prev) =
+            (vec![NONE; c.nx * c.nz], vec![NONE; n], vec![NONE; n]);
+        for (k, h) in head.iter_mut().enumerate() {
+            let members = c.members(k);
+            if let Some(&first) = members.first() {
+                *h = first;
+            }
+            for pair in members.windows(2) {
+                next[pair[0] as usize] = pair[1];
+                prev[pair[1] as usize] = pair[0];
+            }
+        }
+        CellLists {
+            nx: c.nx,
+            cell_w: c.cell_w,
+            nz: c.nz,
+            cell_h: c.cell_h,
+            periodic_z: c.periodic_z,
+            width: c.width,
+            height: c.height,
+            head,
+            next,
+            prev,
+            cell: c.cell,
+        }
+    }
+}
+
+impl From<CellLists> for Cells {
+    fn from(l: CellLists) -> Cells {
+        let n = l.cell.len();
+        let mut cells = Cells {
+            nx: l.nx,
+            cell_w: l.cell_w,
+            nz: l.nz,
+            cell_h: l.cell_h,
+            periodic_z: l.periodic_z,
+            width: l.width,
+            height: l.height,
+            cap: CHUNK,
+            slots: vec![NONE; CHUNK * l.nx * l.nz],
+            count: vec![0; l.nx * l.nz],
+            cell: vec![NONE; n],
+            coords: vec![[NONE; 2]; n],
+        };
+        // Inserting each list from its tail puts its head first again.
+        for (c, &h) in l.head.iter().enumerate() {
+            let mut members = vec![];
+            let mut j = h;
+            while j != NONE {
+                members.push(j as usize);
+                j = l.next[j as usize];
+            }
+            for &i in members.iter().rev() {
+                cells.insert(i, c % l.nx, c / l.nx);
+            }
+        }
+        cells
+    }
 }
 
 impl Cells {
@@ -55,9 +148,9 @@ impl Cells {
             periodic_z,
             width,
             height: height.unwrap_or(f64::INFINITY),
-            head: vec![NONE; nx * nz],
-            next: vec![NONE; n],
-            prev: vec![NONE; n],
+            cap: CHUNK,
+            slots: vec![NONE; CHUNK * nx * nz],
+            count: vec![0; nx * nz],
             cell: vec![NONE; n],
             coords: vec![[NONE; 2]; n],
         }
@@ -79,7 +172,8 @@ impl Cells {
     pub fn grow_to(&mut self, row: usize) {
         if row >= self.nz {
             let new_nz = (row + 1).max(self.nz + self.nz / 2);
-            self.head.resize(new_nz * self.nx, NONE);
+            self.slots.resize(new_nz * self.nx * self.cap, NONE);
+            self.count.resize(new_nz * self.nx, 0);
             self.nz = new_nz;
         }
     }
@@ -96,48 +190,53 @@ impl Cells {
         (col as usize, row as usize)
     }
 
-    /// Rebuilds the (column, row) of every disk from its cell index (after deserialising,
-    /// which does not store them).
-    pub fn restore_coords(&mut self) {
-        let nx = self.nx;
-        self.coords = self
-            .cell
-            .iter()
-            .map(|&c| {
-                if c == NONE {
-                    [NONE; 2]
-                } else {
-                    let c = c as usize;
-                    [(c % nx) as u32, (c / nx) as u32]
-                }
-            })
-            .collect();
+    /// The disks of flat cell `c`, newest first.
+    #[inline]
+    fn members(&self, c: usize) -> &[u32] {
+        let base = c * self.cap;
+        &self.slots[base..base + self.count[c] as usize]
     }
 
+    /// Doubles every cell's slots (a cell was full).
+    fn grow_capacity(&mut self) {
+        let cap = 2 * self.cap;
+        let mut slots = vec![NONE; cap * self.count.len()];
+        for (c, block) in slots.chunks_exact_mut(cap).enumerate() {
+            let members = self.members(c);
+            block[..members.len()].copy_from_slice(members);
+        }
+        self.slots = slots;
+        self.cap = cap;
+    }
+
+    /// Puts disk i (in no cell) first in cell (col, row).
     pub fn insert(&mut self, i: usize, col: usize, row: usize) {
         self.grow_to(row);
         let c = self.index(col, row);
-        let h = self.head[c];
-        self.next[i] = h;
-        self.prev[i] = NONE;
-        if h != NONE {
-            self.prev[h as usize] = i as u32;
+        let n = self.count[c] as usize;
+        if n == self.cap {
+            self.grow_capacity();
         }
-        self.head[c] = i as u32;
+        let base = c * self.cap;
+        self.slots.copy_within(base..base + n, base + 1);
+        self.slots[base] = i as u32;
+        self.count[c] += 1;
         self.cell[i] = c as u32;
         self.coords[i] = [col as u32, row as u32];
     }
 
+    /// Takes disk i out of its cell, keeping the order of the others.
     pub fn remove(&mut self, i: usize) {
-        let (p, n) = (self.prev[i], self.next[i]);
-        if p != NONE {
-            self.next[p as usize] = n;
-        } else {
-            self.head[self.cell[i] as usize] = n;
-        }
-        if n != NONE {
-            self.prev[n as usize] = p;
-        }
+        let c = self.cell[i] as usize;
+        let base = c * self.cap;
+        let n = self.count[c] as usize;
+        let k = self.slots[base..base + n]
+            .iter()
+            .position(|&j| j as usize == i)
+            .expect("a disk is in the cell it is filed under");
+        self.slots.copy_within(base + k + 1..base + n, base + k);
+        self.slots[base + n - 1] = NONE;
+        self.count[c] -= 1;
         self.cell[i] = NONE;
         self.coords[i] = [NONE; 2];
     }
@@ -148,12 +247,12 @@ impl Cells {
         self.insert(i, col, row);
     }
 
-    /// Calls `f` for every disk in the 3×3 block of cells around (col, row), including the
-    /// centre cell; columns wrap, rows wrap in a periodic box and are clipped in an open one.
-    /// Order: rows from below, columns from the left, each cell's list from its head (the
-    /// order decides which of two exactly simultaneous contacts is taken).
+    /// The flat indices of the 3×3 block of cells around (col, row), including the centre
+    /// cell, in scan order (rows from below, columns from the left), and how many there
+    /// are: columns wrap, rows wrap in a periodic box and are clipped in an open one (the
+    /// clipped ones come last and are not counted).
     #[inline]
-    pub fn for_neighbours(&self, col: usize, row: usize, mut f: impl FnMut(usize)) {
+    fn block(&self, col: usize, row: usize) -> ([usize; 9], usize) {
         let nx = self.nx;
         let cols = [
             if col == 0 { nx - 1 } else { col - 1 },
@@ -169,14 +268,48 @@ impl Cells {
             let end = if row + 1 < self.nz { 3 } else { 2 };
             ([row.wrapping_sub(1), row, row + 1], first, end)
         };
+        let mut out = [0; 9];
+        let mut k = 0;
         for &r in &rows[first..end] {
-            let heads = &self.head[r * nx..(r + 1) * nx];
             for &c in &cols {
-                let mut j = heads[c];
-                while j != NONE {
-                    f(j as usize);
-                    j = self.next[j as usize];
-                }
+                out[k] = r * nx + c;
+                k += 1;
+            }
+        }
+        (out, k)
+    }
+
+    /// Writes every disk in the 3×3 block of cells around (col, row), including the
+    /// centre cell, into `buf` and returns them: rows from below, columns from the left,
+    /// each cell newest first (the order decides which of two exactly simultaneous
+    /// contacts is taken). Each cell's whole block of slots is copied and the count
+    /// advanced by its occupancy, so nothing branches on how many disks a cell holds.
+    #[inline]
+    pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
+        let cap = self.cap;
+        if buf.len() < 9 * cap {
+            buf.resize(9 * cap, NONE);
+        }
+        let (block, cells) = self.block(col, row);
+        let mut n = 0;
+        for &c in &block[..cells] {
+            // ≤ 8·cap disks before the last cell: the copy always fits.
+            for k in (0..cap).step_by(CHUNK) {
+                let from = c * cap + k;
+                buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
+            }
+            n += self.count[c] as usize;
+        }
+        &buf[..n]
+    }
+
+    /// Calls `f` for every disk in the 3×3 block of cells around (col, row), in the order
+    /// of [`Cells::gather`].
+    pub fn for_neighbours(&self, col: usize, row: usize, mut f: impl FnMut(usize)) {
+        let (block, cells) = self.block(col, row);
+        for &c in &block[..cells] {
+            for &j in self.members(c) {
+                f(j as usize);
             }
         }
     }
@@ -211,11 +344,8 @@ impl Cells {
 
     /// Bytes allocated for the lists.
     pub fn memory_bytes(&self) -> usize {
-        4 * (self.head.capacity()
-            + self.next.capacity()
-            + self.prev.capacity()
-            + self.cell.capacity()
-            + 2 * self.coords.capacity())
+        4 * (self.slots.capacity() + self.cell.capacity() + 2 * self.coords.capacity())
+            + 2 * self.count.capacity()
     }
 }
 
@@ -241,5 +371,37 @@ mod tests {
         seen.sort();
         assert_eq!(seen, vec![0, 1]);
         assert_eq!(cells.cell_of(3), (2, 9));
+    }
+
+    #[test]
+    fn full_cells_grow_and_checkpoints_keep_the_order() {
+        let n = 12;
+        let mut cells = Cells::new(n, 1.0, 5.0, None);
+        // More disks than slots in one cell: every cell's block doubles, order is kept.
+        for i in 0..n {
+            cells.insert(i, 1, 1);
+        }
+        cells.remove(4);
+        cells.move_to(7, 3, 0);
+        let order = |c: &Cells| {
+            let mut seen = vec![];
+            c.for_neighbours(1, 1, |j| seen.push(j));
+            seen
+        };
+        let expected: Vec<usize> = (0..n).rev().filter(|&i| i != 4 && i != 7).collect();
+        assert_eq!(order(&cells), expected);
+        let mut buf = vec![];
+        let gathered: Vec<usize> = cells
+            .gather(1, 1, &mut buf)
+            .iter()
+            .map(|&j| j as usize)
+            .collect();
+        assert_eq!(gathered, expected);
+        // Saved as linked lists, restored into slots: the same members in the same order.
+        let bytes = postcard::to_stdvec(&cells).unwrap();
+        let back: Cells = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(order(&back), expected);
+        assert_eq!(back.cell_of(7), (3, 0));
+        assert_eq!(back.cell_of(4), (NONE as usize, NONE as usize));
     }
 }

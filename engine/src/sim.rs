@@ -156,6 +156,9 @@ pub struct Simulation {
     /// Rebuilt from `events` on restore.
     #[serde(skip, default = "empty_tree")]
     queue: EventTree,
+    /// Scratch for the disks around the one being predicted (no allocation per event).
+    #[serde(skip)]
+    scan: Vec<u32>,
     /// Local time of the last processed event (or of the last `advance_to`).
     now: f64,
     clock: Clock,
@@ -248,6 +251,7 @@ impl Simulation {
             disks,
             cells,
             queue: EventTree::new(n),
+            scan: Vec::new(),
             now: 0.0,
             counters: Counters::default(),
             tallies: Tallies::default(),
@@ -349,28 +353,27 @@ impl Simulation {
 
     /// Carries out disk i's pending event.
     fn handle(&mut self, i: usize) -> Result<(), EngineError> {
+        // Tested in order of frequency (pairs, then cell crossings), not by `match`: that
+        // compiles to a jump table, an indirect jump mispredicted most of the time.
         let ev = self.events[i];
-        match ev.kind {
-            Kind::Pair => {
-                let j = ev.partner as usize;
-                if self.disks[j].count != ev.partner_count {
-                    self.counters.stale_events += 1;
-                    return self.predict(i, false);
-                }
-                self.pair_collision(i, j)?;
-                self.predict(i, false)?;
-                self.predict(j, false)
+        if ev.kind == Kind::Pair {
+            let j = ev.partner as usize;
+            if self.disks[j].count != ev.partner_count {
+                self.counters.stale_events += 1;
+                return self.predict(i, false);
             }
-            Kind::Floor => {
-                self.floor_collision(i)?;
-                self.predict(i, true)
-            }
-            Kind::Cell(wall) => {
-                self.counters.cell_crossings += 1;
-                self.cross(i, wall);
-                self.predict(i, false)
-            }
-            Kind::None => self.predict(i, false),
+            self.pair_collision(i, j)?;
+            self.predict(i, false)?;
+            self.predict(j, false)
+        } else if let Kind::Cell(wall) = ev.kind {
+            self.counters.cell_crossings += 1;
+            self.cross(i, wall);
+            self.predict(i, false)
+        } else if ev.kind == Kind::Floor {
+            self.floor_collision(i)?;
+            self.predict(i, true)
+        } else {
+            self.predict(i, false)
         }
     }
 
@@ -516,16 +519,16 @@ impl Simulation {
         let (sigma2, width, height) = (self.p.sigma2, self.p.width, self.p.height);
         let (half_g, periodic_z) = (0.5 * g, self.cells.periodic_z);
         let disks = &self.disks;
-        // The earliest contact among the neighbours: partner and its count. Written out
-        // rather than through `position_at`/`separation` to hoist the constants and to
-        // skip the vertical minimum image of an open box (the identity there); the
-        // arithmetic of each pair is the same operation for operation.
+        // The earliest contact among the neighbours: its time and partner. Written out
+        // rather than through `position_at`/`separation`/`pair_time` so that nothing
+        // branches on the data: which neighbours approach, miss or come first is as good
+        // as random, and mispredicted branches cost more than computing every root. The
+        // arithmetic of each pair is that of those functions, operation for operation
+        // (see `predict::pair_time` for the root); the vertical minimum image is skipped
+        // in an open box, where it is the identity.
         let (mut best_t, mut best_j) = (best.time, NONE);
-        self.cells.for_neighbours(col, row, |j| {
-            if j == i {
-                return;
-            }
-            let dj = &disks[j];
+        for &j in self.cells.gather(col, row, &mut self.scan) {
+            let dj = &disks[j as usize];
             let dt = now - dj.t;
             let xj = dj.x + dj.vx * dt;
             let zj = dj.z + (dj.vz - half_g * dt) * dt;
@@ -536,22 +539,30 @@ impl Simulation {
                 d.z - zj
             };
             let (dvx, dvz) = (d.vx - dj.vx, d.vz - (dj.vz - g * dt));
-            if let Some(tau) = predict::pair_time(dx, dz, dvx, dvz, sigma2) {
-                let t = now + tau;
-                if t < best_t {
-                    best_t = t;
-                    best_j = j as u32;
-                }
-            }
-        });
-        if best_j != NONE {
-            best = Event {
-                time: best_t,
-                kind: Kind::Pair,
-                partner: best_j,
-                partner_count: self.disks[best_j as usize].count,
-            };
+            let b = dx * dvx + dz * dvz;
+            let c = dx * dx + dz * dz - sigma2;
+            let v2 = dvx * dvx + dvz * dvz;
+            let disc = b * b - v2 * c;
+            // Approaching, and overlapping (contact now) or not missing. Disk i itself is
+            // among the neighbours and needs no test: it is at `now`, so every difference
+            // is exactly 0 and b = 0 (or NaN, which is never earlier), not approaching.
+            let hit = !(b >= 0.0) & ((c <= 0.0) | !(disc < 0.0));
+            let tau = predict::select(c <= 0.0, 0.0, c / (disc.sqrt() - b));
+            let t = predict::select(hit, now + tau, f64::INFINITY);
+            let earlier = t < best_t;
+            best_t = best_t.min(t);
+            best_j = std::hint::select_unpredictable(earlier, j, best_j);
         }
+        debug_assert!(best_j as usize != i, "a disk never collides with itself");
+        // A pair event if a contact comes before the cell exit (chosen without a branch).
+        let pair = best_j != NONE;
+        let partner = std::hint::select_unpredictable(pair, best_j as usize, i);
+        best = Event {
+            time: best_t,
+            kind: std::hint::select_unpredictable(pair, Kind::Pair, best.kind),
+            partner: best_j,
+            partner_count: std::hint::select_unpredictable(pair, disks[partner].count, 0),
+        };
         if row == 0
             && let Some(floor) = self.floor()
             && let Some(t) =
@@ -651,7 +662,6 @@ impl Simulation {
     pub fn restore(bytes: &[u8]) -> Result<Simulation, EngineError> {
         let mut sim: Simulation =
             postcard::from_bytes(bytes).map_err(|e| EngineError::Checkpoint(e.to_string()))?;
-        sim.cells.restore_coords();
         sim.queue = EventTree::from_times(sim.events.iter().map(|e| e.time));
         Ok(sim)
     }
