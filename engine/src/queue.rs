@@ -6,12 +6,33 @@
 //! most log₂N comparisons, usually far fewer: the walk stops where the winner is unchanged.
 //! Ties break towards the lower index, so the order is deterministic.
 
-/// A node of the tree: the earliest time in its subtree and the leaf holding it.
-#[derive(Debug, Clone, Copy)]
-#[repr(C)]
-struct Node {
-    time: f64,
-    leaf: u32,
+/// A node of the tree: the earliest time in its subtree and the leaf holding it, packed
+/// into one integer key, time bits above the leaf index. Event times are never negative
+/// nor NaN (they are at or after the current local time, which the clock keeps ≥ 0), and
+/// for such floats the bit patterns order as the values do; so the smaller key is the
+/// earlier time, and on equal times the lower index, in one integer comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Node(u128);
+
+impl Node {
+    #[inline]
+    fn new(time: f64, leaf: usize) -> Node {
+        debug_assert!(
+            time >= 0.0 && time.is_sign_positive(),
+            "event times are ≥ +0, not {time}"
+        );
+        Node(u128::from(time.to_bits()) << 32 | leaf as u128)
+    }
+
+    #[inline]
+    fn time(self) -> f64 {
+        f64::from_bits((self.0 >> 32) as u64)
+    }
+
+    #[inline]
+    fn leaf(self) -> usize {
+        self.0 as u32 as usize
+    }
 }
 
 /// Tournament tree of event times.
@@ -31,15 +52,9 @@ impl EventTree {
     /// A tree for `n` events, all at +∞.
     pub fn new(n: usize) -> EventTree {
         let leaves = n.max(2).next_power_of_two();
-        let mut nodes = vec![
-            Node {
-                time: f64::INFINITY,
-                leaf: 0,
-            };
-            2 * leaves
-        ];
+        let mut nodes = vec![Node::new(f64::INFINITY, 0); 2 * leaves];
         for (i, node) in nodes[leaves..].iter_mut().enumerate() {
-            node.leaf = i as u32;
+            *node = Node::new(f64::INFINITY, i);
         }
         let mut tree = EventTree { leaves, nodes };
         tree.rebuild();
@@ -51,7 +66,7 @@ impl EventTree {
         let times: Vec<f64> = times.into_iter().collect();
         let mut tree = EventTree::new(times.len());
         for (i, &t) in times.iter().enumerate() {
-            tree.nodes[tree.leaves + i].time = t;
+            tree.nodes[tree.leaves + i] = Node::new(t, i);
         }
         tree.rebuild();
         tree
@@ -59,40 +74,39 @@ impl EventTree {
 
     fn rebuild(&mut self) {
         for k in (1..self.leaves).rev() {
-            self.nodes[k] = earlier(self.nodes[2 * k], self.nodes[2 * k + 1]);
+            self.nodes[k] = self.nodes[2 * k].min(self.nodes[2 * k + 1]);
         }
     }
 
-    /// Sets leaf i's time and restores the tree along its path to the root. The new winner
-    /// is carried up in registers: each level reads only the sibling, whose address does
-    /// not depend on the comparisons below, and picks the winner without a branch (which
-    /// side the path comes from is as good as random).
+    /// Sets leaf i's time and restores the tree along its path to the root. Each level
+    /// reads the sibling, whose address does not depend on the comparisons below, and
+    /// takes the winner by its index, `k ^ (sibling < node k)`, then loads it: which side
+    /// wins is as good as random, and LLVM turns any select of the key into a branch
+    /// (even through `select_unpredictable`), so the choice is made in the address.
     #[inline]
     pub fn set(&mut self, i: usize, t: f64) {
         let nodes = &mut self.nodes[..];
         let mut k = i + self.leaves;
-        let mut cur = Node {
-            time: t,
-            leaf: i as u32,
-        };
+        let new = Node::new(t, i);
         // The leaf of the event just taken (the usual caller) wins every node on its path:
         // all of them change, so that walk needs no test for stopping.
-        let all_the_way = nodes[1].leaf as usize == i;
-        nodes[k] = cur;
+        let all_the_way = nodes[1].leaf() == i;
+        nodes[k] = new;
+        let mut cur = new;
         if all_the_way {
             while k > 1 {
-                cur = match_up(cur, nodes[k ^ 1], k);
+                cur = nodes[k ^ usize::from(nodes[k ^ 1] < cur)];
                 k >>= 1;
                 nodes[k] = cur;
             }
         } else {
             while k > 1 {
-                cur = match_up(cur, nodes[k ^ 1], k);
+                cur = nodes[k ^ usize::from(nodes[k ^ 1] < cur)];
                 k >>= 1;
                 let old = &mut nodes[k];
                 // Same winner, and not the leaf that changed: its time is unchanged too,
                 // and so is every node above.
-                if old.leaf == cur.leaf && cur.leaf as usize != i {
+                if old.leaf() == cur.leaf() && cur.leaf() != i {
                     break;
                 }
                 *old = cur;
@@ -104,13 +118,13 @@ impl EventTree {
     #[inline]
     pub fn min(&self) -> (usize, f64) {
         let root = self.nodes[1];
-        (root.leaf as usize, root.time)
+        (root.leaf(), root.time())
     }
 
     /// Leaf i's time.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
-        self.nodes[self.leaves + i].time
+        self.nodes[self.leaves + i].time()
     }
 
     /// Bytes allocated for the tree.
@@ -118,39 +132,14 @@ impl EventTree {
         std::mem::size_of::<Node>() * self.nodes.capacity()
     }
 
-    /// Subtracts `shift` from every time (rebasing the clock); the order is kept.
+    /// Subtracts `shift` from every time (rebasing the clock); the order is kept. Every
+    /// pending time is past `shift` when the clock rebases, so none becomes negative.
     pub fn shift(&mut self, shift: f64) {
-        for node in &mut self.nodes[self.leaves..] {
-            node.time -= shift;
+        for (i, node) in self.nodes[self.leaves..].iter_mut().enumerate() {
+            *node = Node::new(node.time() - shift, i);
         }
         self.rebuild();
     }
-}
-
-/// The winner of node `k` (on the path being restored, holding `cur`) against its
-/// `sibling`: as [`earlier`], with the sides told by k's parity, and without a branch
-/// (which side wins is as good as random, so a branch would be mispredicted half the time).
-#[inline]
-fn match_up(cur: Node, sibling: Node, k: usize) -> Node {
-    // `earlier(left, right)`: the right one wins only if strictly earlier.
-    let cur_is_left = k & 1 == 0;
-    let sibling_wins =
-        (cur_is_left & (sibling.time < cur.time)) | (!cur_is_left & !(cur.time < sibling.time));
-    Node {
-        // The winner's time is the smaller one (equal on a tie; times are never NaN and
-        // never −0). Taken by `min`, which compiles to `minsd`: LLVM turns a select of the
-        // time into a branch even through `select_unpredictable` and integer bits.
-        time: cur.time.min(sibling.time),
-        // (Selected as integers: x86 has conditional moves for those only.)
-        leaf: std::hint::select_unpredictable(sibling_wins, sibling.leaf, cur.leaf),
-    }
-}
-
-/// The earlier of a left and a right node. Strict comparison: on equal times the left
-/// (lower-index) leaf wins, so the order is deterministic.
-#[inline]
-fn earlier(a: Node, b: Node) -> Node {
-    if b.time < a.time { b } else { a }
 }
 
 #[cfg(test)]
