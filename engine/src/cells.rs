@@ -2,11 +2,13 @@
 //! wrap (periodic box). Cells are at least one diameter on a side, so two touching disks
 //! are always in the same or adjacent cells.
 //!
-//! Each cell keeps its disks in a small fixed block of slots (newest first), so the 3×3
-//! block around a disk is gathered by nine fixed-size copies and one running count, with
-//! no branch per disk or per cell: the event loop's costliest mispredictions were the ends
-//! of per-cell linked lists. A block that fills up doubles every cell's slots (rare, and
-//! only ever growing). Checkpoints store the linked-list form of earlier versions.
+//! Each occupied cell keeps its disks in a small fixed block of slots (newest first), so the
+//! 3×3 block around a disk is gathered by nine fixed-size copies and one running count,
+//! with no branch per disk or per cell: the event loop's costliest mispredictions were the
+//! ends of per-cell linked lists. Blocks come from a pool and return to it when their cell
+//! empties, so the many empty cells of an open box's upper rows cost a few bytes each. A
+//! block that fills up doubles every block (rare, and only ever growing). Checkpoints
+//! store the linked-list form of earlier versions.
 
 use serde::{Deserialize, Serialize};
 
@@ -31,11 +33,16 @@ pub struct Cells {
     /// Box width, and height of a periodic box (the exact upper walls of the last cells).
     pub width: f64,
     pub height: f64,
-    /// Slots per cell, a multiple of `CHUNK`.
+    /// Slots per block, a multiple of `CHUNK`.
     cap: usize,
-    /// The disks of each cell (row-major, `row * nx + col`), `cap` slots per cell, newest
-    /// first (the order of the former linked lists); slots past `count` are unused.
-    slots: Vec<u32>,
+    /// The block of each cell (row-major, `row * nx + col`): an index into `pool`, 0 (a
+    /// block never handed out) for an empty cell.
+    block: Vec<u32>,
+    /// Blocks of `cap` slots holding their cell's disks newest first (the order of the
+    /// former linked lists); slots past the cell's count are unused.
+    pool: Vec<u32>,
+    /// Blocks given back by cells that emptied.
+    free: Vec<u32>,
     /// Number of disks in each cell.
     count: Vec<u16>,
     /// The cell of each disk.
@@ -107,7 +114,9 @@ impl From<CellLists> for Cells {
             width: l.width,
             height: l.height,
             cap: CHUNK,
-            slots: vec![NONE; CHUNK * l.nx * l.nz],
+            block: vec![0; l.nx * l.nz],
+            pool: vec![NONE; CHUNK],
+            free: vec![],
             count: vec![0; l.nx * l.nz],
             cell: vec![NONE; n],
             coords: vec![[NONE; 2]; n],
@@ -149,7 +158,9 @@ impl Cells {
             width,
             height: height.unwrap_or(f64::INFINITY),
             cap: CHUNK,
-            slots: vec![NONE; CHUNK * nx * nz],
+            block: vec![0; nx * nz],
+            pool: vec![NONE; CHUNK],
+            free: vec![],
             count: vec![0; nx * nz],
             cell: vec![NONE; n],
             coords: vec![[NONE; 2]; n],
@@ -172,7 +183,7 @@ impl Cells {
     pub fn grow_to(&mut self, row: usize) {
         if row >= self.nz {
             let new_nz = (row + 1).max(self.nz + self.nz / 2);
-            self.slots.resize(new_nz * self.nx * self.cap, NONE);
+            self.block.resize(new_nz * self.nx, 0);
             self.count.resize(new_nz * self.nx, 0);
             self.nz = new_nz;
         }
@@ -193,19 +204,35 @@ impl Cells {
     /// The disks of flat cell `c`, newest first.
     #[inline]
     fn members(&self, c: usize) -> &[u32] {
-        let base = c * self.cap;
-        &self.slots[base..base + self.count[c] as usize]
+        let base = self.block[c] as usize * self.cap;
+        &self.pool[base..base + self.count[c] as usize]
     }
 
-    /// Doubles every cell's slots (a cell was full).
+    /// A block for a cell that was empty: a freed one, or a new one at the pool's end.
+    fn take_block(&mut self) -> u32 {
+        self.free.pop().unwrap_or_else(|| {
+            let b = self.pool.len() / self.cap;
+            self.pool.resize(self.pool.len() + self.cap, NONE);
+            b as u32
+        })
+    }
+
+    /// Doubles every block's slots (a cell was full): the pool is rebuilt with the occupied
+    /// cells' blocks only.
     fn grow_capacity(&mut self) {
         let cap = 2 * self.cap;
-        let mut slots = vec![NONE; cap * self.count.len()];
-        for (c, block) in slots.chunks_exact_mut(cap).enumerate() {
-            let members = self.members(c);
-            block[..members.len()].copy_from_slice(members);
+        let mut pool = vec![NONE; cap];
+        for c in 0..self.block.len() {
+            if self.count[c] > 0 {
+                let members = self.members(c);
+                let b = pool.len() / cap;
+                pool.extend_from_slice(members);
+                pool.resize((b + 1) * cap, NONE);
+                self.block[c] = b as u32;
+            }
         }
-        self.slots = slots;
+        self.pool = pool;
+        self.free.clear();
         self.cap = cap;
     }
 
@@ -214,12 +241,14 @@ impl Cells {
         self.grow_to(row);
         let c = self.index(col, row);
         let n = self.count[c] as usize;
-        if n == self.cap {
+        if n == 0 {
+            self.block[c] = self.take_block();
+        } else if n == self.cap {
             self.grow_capacity();
         }
-        let base = c * self.cap;
-        self.slots.copy_within(base..base + n, base + 1);
-        self.slots[base] = i as u32;
+        let base = self.block[c] as usize * self.cap;
+        self.pool.copy_within(base..base + n, base + 1);
+        self.pool[base] = i as u32;
         self.count[c] += 1;
         self.cell[i] = c as u32;
         self.coords[i] = [col as u32, row as u32];
@@ -228,15 +257,19 @@ impl Cells {
     /// Takes disk i out of its cell, keeping the order of the others.
     pub fn remove(&mut self, i: usize) {
         let c = self.cell[i] as usize;
-        let base = c * self.cap;
+        let base = self.block[c] as usize * self.cap;
         let n = self.count[c] as usize;
-        let k = self.slots[base..base + n]
+        let k = self.pool[base..base + n]
             .iter()
             .position(|&j| j as usize == i)
             .expect("a disk is in the cell it is filed under");
-        self.slots.copy_within(base + k + 1..base + n, base + k);
-        self.slots[base + n - 1] = NONE;
+        self.pool.copy_within(base + k + 1..base + n, base + k);
+        self.pool[base + n - 1] = NONE;
         self.count[c] -= 1;
+        if n == 1 {
+            self.free.push(self.block[c]);
+            self.block[c] = 0;
+        }
         self.cell[i] = NONE;
         self.coords[i] = [NONE; 2];
     }
@@ -282,7 +315,7 @@ impl Cells {
     /// Writes every disk in the 3×3 block of cells around (col, row), including the
     /// centre cell, into `buf` and returns them: rows from below, columns from the left,
     /// each cell newest first (the order decides which of two exactly simultaneous
-    /// contacts is taken). Each cell's whole block of slots is copied and the count
+    /// contacts is taken). Each cell's whole block of slots is copied (an empty cell's, block 0, too) and the count
     /// advanced by its occupancy, so nothing branches on how many disks a cell holds.
     #[inline]
     pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
@@ -294,9 +327,10 @@ impl Cells {
         let mut n = 0;
         for &c in &block[..cells] {
             // ≤ 8·cap disks before the last cell: the copy always fits.
+            let base = self.block[c] as usize * cap;
             for k in (0..cap).step_by(CHUNK) {
-                let from = c * cap + k;
-                buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
+                let from = base + k;
+                buf[n + k..n + k + CHUNK].copy_from_slice(&self.pool[from..from + CHUNK]);
             }
             n += self.count[c] as usize;
         }
@@ -344,7 +378,11 @@ impl Cells {
 
     /// Bytes allocated for the lists.
     pub fn memory_bytes(&self) -> usize {
-        4 * (self.slots.capacity() + self.cell.capacity() + 2 * self.coords.capacity())
+        4 * (self.block.capacity()
+            + self.pool.capacity()
+            + self.free.capacity()
+            + self.cell.capacity()
+            + 2 * self.coords.capacity())
             + 2 * self.count.capacity()
     }
 }
