@@ -38,22 +38,9 @@ pub enum Wall {
     Down,
 }
 
-/// `if cond { a } else { b }` without a branch. Through bit masks, because LLVM turns an
-/// ordinary select of floats inside a loop (and the event loop inlines the predictions)
-/// into a branch, and the conditions here are as good as random.
-#[inline]
-pub fn select(cond: bool, a: f64, b: f64) -> f64 {
-    let mask = u64::from(cond).wrapping_neg();
-    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
-}
-
 /// Time until a disk at (x, z) with velocity (vx, vz), falling with g, leaves the cell
 /// [x0, x1) × [z0, z1), and through which wall. Times are clamped at 0 (a disk a rounding
 /// error outside its cell leaves at once).
-///
-/// Every candidate root is computed and the answer selected without branches (which
-/// wall comes first is unpredictable); the value is that of the case analysis spelled out
-/// in the comments, operation for operation.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn cell_exit(
@@ -64,24 +51,31 @@ pub fn cell_exit(
     g: f64,
     (x0, x1, z0, z1): (f64, f64, f64, f64),
 ) -> (f64, Wall) {
-    // vx > 0: (x1 − x)/vx through the right wall; vx < 0: (x0 − x)/vx through the left;
-    // vx = 0: never (through the right, nominally).
-    let moving = (vx > 0.0) | (vx < 0.0);
-    let tx = select(moving, (select(vx > 0.0, x1, x0) - x) / vx, f64::INFINITY);
-    let wx = if vx < 0.0 { Wall::Left } else { Wall::Right };
+    let (tx, wx) = if vx > 0.0 {
+        ((x1 - x) / vx, Wall::Right)
+    } else if vx < 0.0 {
+        ((x0 - x) / vx, Wall::Left)
+    } else {
+        (f64::INFINITY, Wall::Right)
+    };
     let (tz, wz) = if g > 0.0 {
-        // Up if the apex reaches z1 (smaller root), otherwise down to z0 (larger root),
-        // never in an open box's bottom row.
+        // Up if the apex reaches z1 (smaller root), otherwise down to z0 (larger root).
         let up = z1 - z;
         let s2 = vz * vz - 2.0 * g * up;
-        let t_up = 2.0 * up / (vz + s2.sqrt());
-        let drop = (z - z0).max(0.0);
-        let s = (vz * vz + 2.0 * g * drop).sqrt();
-        let t_down = select(vz > 0.0, (vz + s) / g, 2.0 * drop / (s - vz));
-        let t_down = select(z0.is_finite(), t_down, f64::INFINITY);
-        let rises = (vz > 0.0) & (s2 >= 0.0);
-        let wz = if rises { Wall::Up } else { Wall::Down };
-        (select(rises, t_up, t_down), wz)
+        if vz > 0.0 && s2 >= 0.0 {
+            (2.0 * up / (vz + s2.sqrt()), Wall::Up)
+        } else if z0.is_finite() {
+            let drop = z - z0;
+            let s = (vz * vz + 2.0 * g * drop.max(0.0)).sqrt();
+            let t = if vz > 0.0 {
+                (vz + s) / g
+            } else {
+                2.0 * drop.max(0.0) / (s - vz)
+            };
+            (t, Wall::Down)
+        } else {
+            (f64::INFINITY, Wall::Down)
+        }
     } else if vz > 0.0 {
         ((z1 - z) / vz, Wall::Up)
     } else if vz < 0.0 && z0.is_finite() {
@@ -89,9 +83,11 @@ pub fn cell_exit(
     } else {
         (f64::INFINITY, Wall::Up)
     };
-    let first_x = tx <= tz;
-    let w = if first_x { wx } else { wz };
-    (select(first_x, tx, tz).max(0.0), w)
+    if tx <= tz {
+        (tx.max(0.0), wx)
+    } else {
+        (tz.max(0.0), wz)
+    }
 }
 
 #[cfg(test)]

@@ -520,12 +520,17 @@ impl Simulation {
         let (half_g, periodic_z) = (0.5 * g, self.cells.periodic_z);
         let disks = &self.disks;
         // The earliest contact among the neighbours: its time and partner. Written out
-        // rather than through `position_at`/`separation`/`pair_time` so that nothing
-        // branches on the data: which neighbours approach, miss or come first is as good
-        // as random, and mispredicted branches cost more than computing every root. The
-        // arithmetic of each pair is that of those functions, operation for operation
-        // (see `predict::pair_time` for the root); the vertical minimum image is skipped
-        // in an open box, where it is the identity.
+        // rather than through `position_at`/`separation` to hoist the constants and to skip
+        // the vertical minimum image of an open box (the identity there); the arithmetic
+        // of each pair is the same operation for operation. Disk i itself is among the
+        // neighbours and needs no test: it is at `now`, so every difference is exactly 0
+        // and b = 0 (or NaN, never earlier): not approaching.
+        //
+        // The root keeps its early exits (receding, missing), and `cell_exit` its case
+        // analysis: computing every root without branches halved the mispredictions and
+        // was as fast for N ≲ 10⁴, but ~25% slower at N = 10⁶, where the neighbours'
+        // loads miss the cache and a predicted branch lets the processor run ahead of
+        // them while a data dependence makes it wait.
         let (mut best_t, mut best_j) = (best.time, NONE);
         for &j in self.cells.gather(col, row, &mut self.scan) {
             let dj = &disks[j as usize];
@@ -539,19 +544,13 @@ impl Simulation {
                 d.z - zj
             };
             let (dvx, dvz) = (d.vx - dj.vx, d.vz - (dj.vz - g * dt));
-            let b = dx * dvx + dz * dvz;
-            let c = dx * dx + dz * dz - sigma2;
-            let v2 = dvx * dvx + dvz * dvz;
-            let disc = b * b - v2 * c;
-            // Approaching, and overlapping (contact now) or not missing. Disk i itself is
-            // among the neighbours and needs no test: it is at `now`, so every difference
-            // is exactly 0 and b = 0 (or NaN, which is never earlier), not approaching.
-            let hit = !(b >= 0.0) & ((c <= 0.0) | !(disc < 0.0));
-            let tau = predict::select(c <= 0.0, 0.0, c / (disc.sqrt() - b));
-            let t = predict::select(hit, now + tau, f64::INFINITY);
-            let earlier = t < best_t;
-            best_t = best_t.min(t);
-            best_j = std::hint::select_unpredictable(earlier, j, best_j);
+            if let Some(tau) = predict::pair_time(dx, dz, dvx, dvz, sigma2) {
+                let t = now + tau;
+                if t < best_t {
+                    best_t = t;
+                    best_j = j;
+                }
+            }
         }
         debug_assert!(best_j as usize != i, "a disk never collides with itself");
         // A pair event if a contact comes before the cell exit (chosen without a branch).
