@@ -173,6 +173,9 @@ pub struct Simulation {
     /// Rebuilt from `events` on restore.
     #[serde(skip, default = "empty_tree")]
     queue: EventTree,
+    /// Scratch for the disks around the one being predicted (no allocation per event).
+    #[serde(skip)]
+    scan: Vec<u32>,
     /// Local time of the last processed event (or of the last `advance_to`).
     now: f64,
     clock: Clock,
@@ -267,6 +270,7 @@ impl Simulation {
             disks,
             cells,
             queue: EventTree::new(n),
+            scan: Vec::new(),
             now: 0.0,
             counters: Counters::default(),
             tallies: Tallies::default(),
@@ -374,28 +378,27 @@ impl Simulation {
 
     /// Carries out disk i's pending event.
     fn handle(&mut self, i: usize) -> Result<(), EngineError> {
+        // Tested in order of frequency (pairs, then cell crossings), not by `match`: that
+        // compiles to a jump table, an indirect jump mispredicted most of the time.
         let ev = self.events[i];
-        match ev.kind {
-            Kind::Pair => {
-                let j = ev.partner as usize;
-                if self.disks[j].count != ev.partner_count {
-                    self.counters.stale_events += 1;
-                    return self.predict(i, false);
-                }
-                self.pair_collision(i, j)?;
-                self.predict(i, false)?;
-                self.predict(j, false)
+        if ev.kind == Kind::Pair {
+            let j = ev.partner as usize;
+            if self.disks[j].count != ev.partner_count {
+                self.counters.stale_events += 1;
+                return self.predict(i, false);
             }
-            Kind::Floor => {
-                self.floor_collision(i)?;
-                self.predict(i, true)
-            }
-            Kind::Cell(wall) => {
-                self.counters.cell_crossings += 1;
-                self.cross(i, wall);
-                self.predict(i, false)
-            }
-            Kind::None => self.predict(i, false),
+            self.pair_collision(i, j)?;
+            self.predict(i, false)?;
+            self.predict(j, false)
+        } else if let Kind::Cell(wall) = ev.kind {
+            self.counters.cell_crossings += 1;
+            self.cross(i, wall);
+            self.predict(i, false)
+        } else if ev.kind == Kind::Floor {
+            self.floor_collision(i)?;
+            self.predict(i, true)
+        } else {
+            self.predict(i, false)
         }
     }
 
@@ -538,27 +541,52 @@ impl Simulation {
             partner: NONE,
             partner_count: 0,
         };
-        let sigma2 = self.p.sigma2;
-        self.cells.for_neighbours(col, row, |j| {
-            if j == i {
-                return;
-            }
-            let dj = &self.disks[j];
-            let (xj, zj) = dj.position_at(now, g);
-            let (dx, dz) = self.separation(d.x, d.z, xj, zj);
-            let (dvx, dvz) = (d.vx - dj.vx, d.vz - dj.vz_at(now, g));
+        let (sigma2, width, height) = (self.p.sigma2, self.p.width, self.p.height);
+        let (half_g, periodic_z) = (0.5 * g, self.cells.periodic_z);
+        let disks = &self.disks;
+        // The earliest contact among the neighbours: its time and partner. Written out
+        // rather than through `position_at`/`separation` to hoist the constants and to skip
+        // the vertical minimum image of an open box (the identity there); the arithmetic
+        // of each pair is the same operation for operation. Disk i itself is among the
+        // neighbours and needs no test: it is at `now`, so every difference is exactly 0
+        // and b = 0 (or NaN, never earlier): not approaching.
+        //
+        // The root keeps its early exits (receding, missing), and `cell_exit` its case
+        // analysis: computing every root without branches halved the mispredictions and
+        // was as fast for N ≲ 10⁴, but ~25% slower at N = 10⁶, where the neighbours'
+        // loads miss the cache and a predicted branch lets the processor run ahead of
+        // them while a data dependence makes it wait.
+        let (mut best_t, mut best_j) = (best.time, NONE);
+        for &j in self.cells.gather(col, row, &mut self.scan) {
+            let dj = &disks[j as usize];
+            let dt = now - dj.t;
+            let xj = dj.x + dj.vx * dt;
+            let zj = dj.z + (dj.vz - half_g * dt) * dt;
+            let dx = minimum_image(d.x - xj, width);
+            let dz = if periodic_z {
+                minimum_image(d.z - zj, height)
+            } else {
+                d.z - zj
+            };
+            let (dvx, dvz) = (d.vx - dj.vx, d.vz - (dj.vz - g * dt));
             if let Some(tau) = predict::pair_time(dx, dz, dvx, dvz, sigma2) {
                 let t = now + tau;
-                if t < best.time {
-                    best = Event {
-                        time: t,
-                        kind: Kind::Pair,
-                        partner: j as u32,
-                        partner_count: dj.count,
-                    };
+                if t < best_t {
+                    best_t = t;
+                    best_j = j;
                 }
             }
-        });
+        }
+        debug_assert!(best_j as usize != i, "a disk never collides with itself");
+        // A pair event if a contact comes before the cell exit (chosen without a branch).
+        let pair = best_j != NONE;
+        let partner = std::hint::select_unpredictable(pair, best_j as usize, i);
+        best = Event {
+            time: best_t,
+            kind: std::hint::select_unpredictable(pair, Kind::Pair, best.kind),
+            partner: best_j,
+            partner_count: std::hint::select_unpredictable(pair, disks[partner].count, 0),
+        };
         if row == 0
             && let Some(floor) = self.floor()
             && let Some(t) =
