@@ -186,13 +186,27 @@ pub struct Simulation {
 
 /// The periodic image of a coordinate difference nearest to zero (period +∞: unchanged).
 #[inline]
-fn minimum_image(d: f64, period: f64) -> f64 {
+pub(crate) fn minimum_image(d: f64, period: f64) -> f64 {
     if d > 0.5 * period {
         d - period
     } else if d < -0.5 * period {
         d + period
     } else {
         d
+    }
+}
+
+/// x wrapped into [0, w) for x within one period of the box (a disk between events stays
+/// in its cell, up to round-off): the same value as `x.rem_euclid(w)` there (x − w is exact
+/// for w ≤ x < 2w), without the libm `fmod` call.
+#[inline]
+fn wrap(x: f64, w: f64) -> f64 {
+    if x >= w {
+        x - w
+    } else if x < 0.0 {
+        x + w
+    } else {
+        x
     }
 }
 
@@ -618,7 +632,7 @@ impl Simulation {
         self.disks.iter().map(move |d| {
             let (x, z) = d.position_at(now, g);
             DiskView {
-                x: x.rem_euclid(w),
+                x: wrap(x, w),
                 z,
                 vx: d.vx,
                 vz: d.vz_at(now, g),

@@ -76,11 +76,13 @@ impl Histogram {
         if r >= self.r_max {
             return None;
         }
-        let s = (z_mid / self.slab).floor();
+        // For q ≥ 0, `q as usize` is ⌊q⌋ (and a cast, where `floor` is a libm call on
+        // baseline x86-64); NaN fails `q >= 0` and casts to 0.
+        let s = z_mid / self.slab;
         if !(s >= 0.0) || s as usize >= self.n_slabs {
             return None;
         }
-        let k = (((r - sigma) / self.dr).floor().max(0.0) as usize).min(self.n_r - 1);
+        let k = (((r - sigma) / self.dr).max(0.0) as usize).min(self.n_r - 1);
         Some((s as usize, k))
     }
 
@@ -190,7 +192,7 @@ impl Observable for PairObserver {
             self.scratch_g.clear();
             self.scratch_g.resize(series.dim(), 0.0);
             for d in f.disks {
-                let s = (d.z / h.slab).floor();
+                let s = d.z / h.slab; // ⌊s⌋ = s as usize for s ≥ 0
                 if s >= 0.0 && (s as usize) < h.n_slabs {
                     self.scratch_g[n_index(h, s as usize, d.species as usize)] += 1.0;
                 }
@@ -727,11 +729,12 @@ fn visit(
     f: &mut impl FnMut(usize, usize, f64, f64),
 ) {
     let (a, b) = (&disks[i], &disks[j]);
-    let mut dx = b.x - a.x;
-    dx -= width * (dx / width).round();
+    // Minimum image by comparison (coordinates are wrapped into the box, so |dx| < L_x):
+    // the same pairs and distances as subtracting L·round(dx/L), without a libm call.
+    let dx = crate::sim::minimum_image(b.x - a.x, width);
     let mut dz = b.z - a.z;
     if let Some(h) = height {
-        dz -= h * (dz / h).round();
+        dz = crate::sim::minimum_image(dz, h);
     }
     let d2 = dx * dx + dz * dz;
     if d2 < r2 {

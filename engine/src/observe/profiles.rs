@@ -82,9 +82,10 @@ impl ProfileAccumulator {
             x[g + 1] += d.vx;
             x[g + 2] += d.vz;
             x[g + 3] += d.vx * d.vx + d.vz * d.vz;
-            let k = (d.z / self.bin).floor();
-            if k >= 0.0 && (k as usize) < self.n_bins {
-                let c = k as usize * PER_BIN + s * PER_SPECIES;
+            // ⌊q⌋ = q as usize for q ≥ 0 (a cast; `floor` is a libm call on baseline x86-64).
+            let q = d.z / self.bin;
+            if q >= 0.0 && (q as usize) < self.n_bins {
+                let c = q as usize * PER_BIN + s * PER_SPECIES;
                 x[c] += 1.0;
                 x[c + 1] += d.vx;
                 x[c + 2] += d.vz;
