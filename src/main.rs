@@ -163,6 +163,13 @@ enum Command {
         quiet: bool,
     },
     /// Measure the engine's speed: collisions and events per second per case.
+    ///
+    /// In order: the Fig. 1a bed; the same through the run driver with no, some and every
+    /// observable; elastic disks at area fraction 0.40; the scaling with N (periodic boxes,
+    /// wide beds); run time against error for Fig. 1b ("accuracy"); `study status` on 100 000
+    /// runs ("status"). `--only paper` instead runs studies/paper.toml into a scratch database
+    /// and reports its wall time and core-hours (about an hour on 2 cores). Compare ratios
+    /// from one invocation: the machine may be shared.
     Bench {
         /// Shorter runs (a smoke check, not a measurement).
         #[arg(long)]
@@ -170,7 +177,7 @@ enum Command {
         /// Also write the table as CSV to this file.
         #[arg(long)]
         csv: Option<PathBuf>,
-        /// Only the cases whose name contains this text ("status" for the status timing).
+        /// Only the cases whose name contains this text ("accuracy", "status", "paper").
         #[arg(long, value_name = "TEXT")]
         only: Option<String>,
     },
