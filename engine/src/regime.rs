@@ -7,7 +7,8 @@
 //!   remedy's rather than that of inelastic hard disks.
 //! - Solid: a packing fraction above [`MELTING_PACKING`], where hard disks are no longer a
 //!   fluid (liquid–hexatic coexistence at η ≈ 0.700–0.716, Bernard & Krauth, PRL 107,
-//!   155704 (2011)): the whole periodic box, or the densest layer of the profiles.
+//!   155704 (2011)): the whole periodic box, or the densest layer one diameter thick of the
+//!   profiles.
 
 use crate::results::{Profiles, Results};
 use crate::sim::Counters;
@@ -24,7 +25,10 @@ pub fn warnings(spec: &RunSpec, results: &Results) -> Vec<String> {
     [
         collapse(&results.run.counts),
         solid_box(spec),
-        results.profiles.as_ref().and_then(solid_layer),
+        results
+            .profiles
+            .as_ref()
+            .and_then(|p| solid_layer(p, spec.system.diameter)),
     ]
     .into_iter()
     .flatten()
@@ -58,17 +62,25 @@ pub fn solid_box(spec: &RunSpec) -> Option<String> {
     })
 }
 
-/// A layer of the profiles packed above hard-disk melting.
-pub fn solid_layer(p: &Profiles) -> Option<String> {
-    let (z, eta) = p
-        .rows
-        .iter()
-        .filter_map(|r| Some((r.z, r.packing?)))
+/// A layer of the profiles packed above hard-disk melting. The packing fraction of a bin
+/// thinner than a diameter is not an area fraction (a row of disk centres in a bin of 0.5σ
+/// reads as η ≈ 1.6), so it is averaged over a window of at least one diameter first.
+pub fn solid_layer(p: &Profiles, sigma: f64) -> Option<String> {
+    let k = ((sigma / p.bin - 1e-9).ceil() as usize).max(1);
+    let packing: Vec<f64> = p.rows.iter().map(|r| r.packing.unwrap_or(0.0)).collect();
+    let (start, eta) = packing
+        .windows(k)
+        .map(|w| w.iter().sum::<f64>() / k as f64)
+        .enumerate()
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (z0, z1) = (
+        p.rows[start].z - 0.5 * p.bin,
+        p.rows[start + k - 1].z + 0.5 * p.bin,
+    );
     (eta > MELTING_PACKING).then(|| {
         format!(
-            "solid layer: the packing fraction reaches {eta:.3} at z = {z:.2}, above hard-disk \
-             melting (η ≈ 0.70–0.72): a crystal or hexatic layer, not a fluid"
+            "solid layer: the packing fraction averaged over {z0:.2} ≤ z < {z1:.2} is {eta:.3}, \
+             above hard-disk melting (η ≈ 0.70–0.72): a crystal or hexatic layer, not a fluid"
         )
     })
 }
@@ -76,6 +88,32 @@ pub fn solid_layer(p: &Profiles) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn profiles(bin: f64, packing: &[f64]) -> Profiles {
+        Profiles {
+            bin,
+            overflow_fraction: 0.0,
+            rows: packing
+                .iter()
+                .enumerate()
+                .map(|(k, &p)| crate::results::ProfileRow {
+                    z: (k as f64 + 0.5) * bin,
+                    packing: Some(p),
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn a_thin_bin_holding_a_row_of_centres_is_not_a_solid_but_a_thick_dense_layer_is() {
+        // A row of centres at the floor, 3/4 full, in bins of 0.5σ: 1.2 in one bin, 0 beside
+        // it; over one diameter 0.6 (a full row of touching disks would be π/4 = 0.785).
+        assert_eq!(solid_layer(&profiles(0.5, &[0.0, 1.2, 0.0, 0.3, 0.4]), 1.0), None);
+        let w = solid_layer(&profiles(0.5, &[0.0, 0.8, 0.75, 0.3]), 1.0).unwrap();
+        assert!(w.contains("0.50 ≤ z < 1.50"), "{w}");
+        assert!(w.contains("0.775"), "{w}");
+    }
 
     #[test]
     fn dense_periodic_box_and_busy_remedy_are_flagged() {

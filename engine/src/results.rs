@@ -97,7 +97,7 @@ pub struct Profiles {
 }
 
 /// One bin of the profiles; `_err` is the standard error of the quantity before it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ProfileRow {
     pub z: f64,
     pub density_a: Option<f64>,
