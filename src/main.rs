@@ -168,7 +168,7 @@ enum Command {
     /// observable; elastic disks at area fraction 0.40; the scaling with N (periodic boxes,
     /// wide beds); run time against error for Fig. 1b ("accuracy"); `study status` on 100 000
     /// runs ("status"). `--only paper` instead runs studies/paper.toml into a scratch database
-    /// and reports its wall time and core-hours (about an hour on 2 cores). Compare ratios
+    /// and reports its wall time and core-hours (about 20 minutes on 2 cores). Compare ratios
     /// from one invocation: the machine may be shared.
     Bench {
         /// Shorter runs (a smoke check, not a measurement).

@@ -109,7 +109,10 @@ mod tests {
     fn a_thin_bin_holding_a_row_of_centres_is_not_a_solid_but_a_thick_dense_layer_is() {
         // A row of centres at the floor, 3/4 full, in bins of 0.5σ: 1.2 in one bin, 0 beside
         // it; over one diameter 0.6 (a full row of touching disks would be π/4 = 0.785).
-        assert_eq!(solid_layer(&profiles(0.5, &[0.0, 1.2, 0.0, 0.3, 0.4]), 1.0), None);
+        assert_eq!(
+            solid_layer(&profiles(0.5, &[0.0, 1.2, 0.0, 0.3, 0.4]), 1.0),
+            None
+        );
         let w = solid_layer(&profiles(0.5, &[0.0, 0.8, 0.75, 0.3]), 1.0).unwrap();
         assert!(w.contains("0.50 ≤ z < 1.50"), "{w}");
         assert!(w.contains("0.775"), "{w}");

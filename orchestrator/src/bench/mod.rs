@@ -450,8 +450,10 @@ pub fn main(
             progress(&rows);
         }
     }
-    print!("{}", table(&rows));
-    print!("{}", summary(&rows));
+    if !rows.is_empty() {
+        print!("{}", table(&rows));
+        print!("{}", summary(&rows));
+    }
     let write = |path: &std::path::Path, text: String| {
         std::fs::write(path, text).map_err(|e| Failure::Runtime(format!("{}: {e}", path.display())))
     };
