@@ -174,9 +174,10 @@ pub struct Collapse {
     pub v_c: f64,
     /// The watchdog's limit (`engine::watchdog`): events per disk per unit simulated time
     /// above which the run stops with an error naming the collapsing disks. The default,
-    /// 10⁶, is 10⁴ times the rate of the paper's fluid and 10× the rate at which the
-    /// default TC model (t_c = 10⁻⁵) holds even a bed on a static floor. A safety guard,
-    /// not physics: it is not part of a run's identity, and is written out only when set.
+    /// 10⁶, is about 10⁵ times the event rate of the paper's runs (`study stress`: 1.6–11
+    /// pair collisions per disk per unit time, about two events each), and is reached
+    /// within seconds by a collapse. A safety guard, not physics: it is not part of a run's
+    /// identity, and is written out only when set.
     #[serde(skip_serializing_if = "is_default_max_event_rate")]
     pub max_event_rate: f64,
 }

@@ -8,7 +8,6 @@
 
 use crate::db;
 use crate::error::Failure;
-use rusqlite::Connection;
 use std::path::Path;
 
 type Row = Vec<Option<f64>>;
@@ -426,21 +425,6 @@ pub const CLAIMS: &[Claim] = &[
     },
 ];
 
-fn rows(conn: &Connection, sql: &str, study: &str) -> Result<Vec<Row>, String> {
-    let mut q = conn.prepare(sql).map_err(|e| e.to_string())?;
-    let n = q.column_count();
-    let out = q
-        .query_map([study], |r| {
-            (0..n)
-                .map(|i| r.get::<_, Option<f64>>(i))
-                .collect::<Result<Vec<_>, _>>()
-        })
-        .map_err(|e| e.to_string())?
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
-    Ok(out)
-}
-
 /// `study claims`: prints the table (Markdown with `markdown`).
 pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
@@ -449,7 +433,7 @@ pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure
         println!("|---|---|---|---|---|");
     }
     for c in CLAIMS {
-        let v = rows(&conn, c.sql, study)
+        let v = crate::db::numeric_rows(&conn, c.sql, [study])
             .map(|r| (c.judge)(&r))
             .unwrap_or_else(|e| Verdict {
                 ours: format!("query failed: {e}"),

@@ -9,6 +9,27 @@ use engine::results::Results;
 use rusqlite::{Connection, OpenFlags, OptionalExtension, TransactionBehavior, params};
 use std::path::{Path, PathBuf};
 
+/// Every row of a query as numbers (NULL as `None`), for the claims and the figures; the
+/// error as text.
+pub fn numeric_rows(
+    conn: &Connection,
+    sql: &str,
+    args: impl rusqlite::Params,
+) -> Result<Vec<Vec<Option<f64>>>, String> {
+    let mut q = conn.prepare(sql).map_err(|e| e.to_string())?;
+    let n = q.column_count();
+    let out = q
+        .query_map(args, |r| {
+            (0..n)
+                .map(|i| r.get::<_, Option<f64>>(i))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .map_err(|e| e.to_string())?
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
 /// Fails with a bad-input error unless the database at `db_path` holds a study `name`.
 pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<(), Failure> {
     let exists: i64 = conn

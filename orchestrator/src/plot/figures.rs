@@ -2,6 +2,7 @@
 
 use super::Target;
 use super::chart::{Disk, Figure, Look, Panel, Points, Series, render};
+use crate::db::numeric_rows as rows;
 use plotters::style::{BLACK, BLUE, RED, RGBColor};
 use rusqlite::{Connection, params};
 use std::path::{Path, PathBuf};
@@ -91,24 +92,6 @@ fn points(
         ));
     }
     Ok(chosen)
-}
-
-type Rows = Vec<Vec<Option<f64>>>;
-
-/// Numeric rows of a query with parameters.
-fn rows(conn: &Connection, sql: &str, args: impl rusqlite::Params) -> Result<Rows, String> {
-    let mut q = conn.prepare(sql).map_err(|e| e.to_string())?;
-    let n = q.column_count();
-    let out = q
-        .query_map(args, |r| {
-            (0..n)
-                .map(|i| r.get::<_, Option<f64>>(i))
-                .collect::<Result<Vec<_>, _>>()
-        })
-        .map_err(|e| e.to_string())?
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
-    Ok(out)
 }
 
 /// Keeps every `k`-th error bar (profiles have a point every bin).
