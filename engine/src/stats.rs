@@ -344,6 +344,49 @@ pub struct BlockSeries {
     complete_mean: Vec<f64>,
     /// Per-component sum of squared deviations of all samples in complete blocks.
     complete_m2: Vec<f64>,
+    /// Which chunks of components have been zero in every sample so far.
+    #[serde(skip)]
+    silent: SilentChunks,
+}
+
+/// Components per chunk of [`SilentChunks`].
+const CHUNK: usize = 64;
+
+/// For each chunk of [`CHUNK`] components, whether every sample so far was exactly +0.0
+/// there. Such a chunk's sums, means and deviations are all +0.0, and adding another zero
+/// leaves them so bit for bit; `push` skips it. Histograms by height are mostly such
+/// chunks: bins above the bed never see a disk. A cache derived from the state, so it
+/// takes no part in equality and is rebuilt, not stored, by serde.
+#[derive(Debug, Clone, Default)]
+struct SilentChunks(Vec<bool>);
+
+impl PartialEq for SilentChunks {
+    fn eq(&self, _: &SilentChunks) -> bool {
+        true
+    }
+}
+
+impl SilentChunks {
+    fn all(dim: usize) -> SilentChunks {
+        SilentChunks(vec![true; dim.div_ceil(CHUNK)])
+    }
+
+    /// From a state: a chunk is silent if all its stored values are +0.0.
+    fn of(dim: usize, stores: &[&[f64]]) -> SilentChunks {
+        let zero = |v: &f64| v.to_bits() == 0;
+        SilentChunks(
+            (0..dim.div_ceil(CHUNK))
+                .map(|ch| {
+                    let cols = ch * CHUNK..((ch + 1) * CHUNK).min(dim);
+                    stores.iter().all(|store| {
+                        store
+                            .chunks(dim.max(1))
+                            .all(|row| row[cols.clone()].iter().all(zero))
+                    })
+                })
+                .collect(),
+        )
+    }
 }
 
 /// The serialized form of [`BlockSeries`], validated before use.
@@ -430,7 +473,19 @@ impl TryFrom<BlockSeriesState> for BlockSeries {
         block_sums.reserve_exact(capacity - block_sums.len());
         let mut partials = s.partials;
         partials.reserve_exact(MAX_LEVELS * s.dim - partials.len());
+        let silent = SilentChunks::of(
+            s.dim,
+            &[
+                &block_sums,
+                &partials,
+                &s.current_mean,
+                &s.current_m2,
+                &s.complete_mean,
+                &s.complete_m2,
+            ],
+        );
         Ok(BlockSeries {
+            silent,
             dim: s.dim,
             max_blocks: s.max_blocks,
             block_size: s.block_size,
@@ -466,6 +521,7 @@ impl Clone for BlockSeries {
             current_m2: self.current_m2.clone(),
             complete_mean: self.complete_mean.clone(),
             complete_m2: self.complete_m2.clone(),
+            silent: self.silent.clone(),
         }
     }
 }
@@ -498,6 +554,7 @@ impl BlockSeries {
             current_m2: vec![0.0; dim],
             complete_mean: vec![0.0; dim],
             complete_m2: vec![0.0; dim],
+            silent: SilentChunks::all(dim),
         }
     }
 
@@ -517,6 +574,7 @@ impl BlockSeries {
         ] {
             v.fill(0.0);
         }
+        self.silent = SilentChunks::all(self.dim);
     }
 
     /// Adds one sample (one value per quantity, all taken at the same instant).
@@ -557,33 +615,47 @@ impl BlockSeries {
         let carries = self.current_len.trailing_ones() as usize;
         let complete = carries == self.block_size.trailing_zeros() as usize;
         let dim = self.dim;
-        for (c, &x) in sample.iter().enumerate() {
-            let mut carry = x;
-            if carries > 0 {
-                for level in self.partials[c..].iter_mut().step_by(dim).take(carries) {
-                    carry += *level;
-                    *level = 0.0;
+        let inv_len = 1.0 / (self.current_len + 1) as f64;
+        for (ch, chunk) in sample.chunks(CHUNK).enumerate() {
+            let cols = ch * CHUNK..ch * CHUNK + chunk.len();
+            if self.silent.0[ch] {
+                if chunk.iter().all(|x| x.to_bits() == 0) {
+                    // Zero again: every stored value stays +0.0 (see `SilentChunks`).
+                    if complete {
+                        self.block_sums
+                            .resize(self.block_sums.len() + chunk.len(), 0.0);
+                    }
+                    continue;
+                }
+                self.silent.0[ch] = false;
+            }
+            for (c, &x) in cols.clone().zip(chunk) {
+                let mut carry = x;
+                if carries > 0 {
+                    for level in self.partials[c..].iter_mut().step_by(dim).take(carries) {
+                        carry += *level;
+                        *level = 0.0;
+                    }
+                }
+                if complete {
+                    self.block_sums.push(carry);
+                } else {
+                    self.partials[carries * dim + c] = carry;
                 }
             }
-            if complete {
-                self.block_sums.push(carry);
-            } else {
-                self.partials[carries * dim + c] = carry;
+            for ((&x, mean), m2) in chunk
+                .iter()
+                .zip(&mut self.current_mean[cols.clone()])
+                .zip(&mut self.current_m2[cols])
+            {
+                // Welford: mean_k = mean_{k-1} + (x - mean_{k-1})/k,
+                //          M2_k = M2_{k-1} + (x - mean_{k-1})(x - mean_k).
+                let delta = x - *mean;
+                *mean += delta * inv_len;
+                *m2 += delta * (x - *mean);
             }
         }
         self.current_len += 1;
-        let inv_len = 1.0 / self.current_len as f64;
-        for ((&x, mean), m2) in sample
-            .iter()
-            .zip(&mut self.current_mean)
-            .zip(&mut self.current_m2)
-        {
-            // Welford: mean_k = mean_{k-1} + (x - mean_{k-1})/k,
-            //          M2_k = M2_{k-1} + (x - mean_{k-1})(x - mean_k).
-            let delta = x - *mean;
-            *mean += delta * inv_len;
-            *m2 += delta * (x - *mean);
-        }
         if complete {
             self.close_block();
         }
@@ -1171,6 +1243,55 @@ mod tests {
 
     fn assert_finite(e: &Estimate) {
         assert!(e.check().is_some(), "non-finite estimate {e:?}");
+    }
+
+    /// Chunks that stay zero are skipped by `push`; one turning nonzero in the middle of a
+    /// block, after merges, must leave the state as if every chunk had been updated: a
+    /// skipped chunk holds only +0.0, and a copy restored from its checkpoint (which
+    /// rebuilds the cache from the state) continues bit for bit.
+    #[test]
+    fn silent_chunks_are_skipped_exactly() {
+        let dim = 3 * CHUNK + 5;
+        let mut s = BlockSeries::new(dim, 8);
+        let mut r = rng(11);
+        let mut restored: Option<BlockSeries> = None;
+        for n in 0..500 {
+            let sample: Vec<f64> = (0..dim)
+                .map(|c| match c / CHUNK {
+                    0 => r.random::<f64>(),
+                    1 if n >= 203 => r.random::<f64>() - 0.5,
+                    _ => 0.0,
+                })
+                .collect();
+            s.push(&sample);
+            if let Some(t) = &mut restored {
+                t.push(&sample);
+            }
+            if n == 100 || n == 250 {
+                let bytes = postcard::to_allocvec(&s).unwrap();
+                restored = Some(postcard::from_bytes(&bytes).unwrap());
+            }
+            let state = SilentChunks::of(
+                dim,
+                &[
+                    &s.block_sums,
+                    &s.partials,
+                    &s.current_mean,
+                    &s.current_m2,
+                    &s.complete_mean,
+                    &s.complete_m2,
+                ],
+            );
+            for (ch, (&live, &zero)) in s.silent.0.iter().zip(&state.0).enumerate() {
+                assert!(!live || zero, "sample {n}: chunk {ch} skipped but not zero");
+            }
+        }
+        assert_eq!(s.silent.0, vec![false, false, true, true]);
+        let t = restored.unwrap();
+        assert_eq!(t, s);
+        assert_eq!(t.silent.0, s.silent.0);
+        assert!(s.mean(CHUNK + 3).unwrap() != 0.0);
+        assert_eq!(s.mean(2 * CHUNK).unwrap().to_bits(), 0);
     }
 
     #[test]

@@ -76,14 +76,15 @@ impl Histogram {
         if r >= self.r_max {
             return None;
         }
-        // For q ≥ 0, `q as usize` is ⌊q⌋ (and a cast, where `floor` is a libm call on
-        // baseline x86-64); NaN fails `q >= 0` and casts to 0.
+        // For q ≥ 0, `q as u32` is ⌊q⌋ (and a cast, where `floor` is a libm call on
+        // baseline x86-64); NaN fails `q >= 0` and casts to 0. r < r_max bounds k.
+        // Range checks in floating point, then a cast to u32 (cheaper than to usize).
         let s = z_mid / self.slab;
-        if !(s >= 0.0) || s as usize >= self.n_slabs {
+        if !(s >= 0.0 && s < self.n_slabs as f64) {
             return None;
         }
-        let k = (((r - sigma) / self.dr).max(0.0) as usize).min(self.n_r - 1);
-        Some((s as usize, k))
+        let k = (((r - sigma) / self.dr).max(0.0) as u32 as usize).min(self.n_r - 1);
+        Some((s as u32 as usize, k))
     }
 
     fn r_centre(&self, k: usize, sigma: f64) -> f64 {
@@ -206,27 +207,26 @@ impl Observable for PairObserver {
         self.grid.build(f.disks, r_cut, width, height);
         let (g, t) = (&self.g, &self.t);
         let (sg, st) = (&mut self.scratch_g, &mut self.scratch_t);
-        self.grid
-            .for_pairs(f.disks, r_cut, width, height, |i, j, r, z_mid| {
-                let (di, dj) = (&f.disks[i], &f.disks[j]);
-                if let Some((h, _)) = g
-                    && let Some((s, k)) = h.locate(r, z_mid, sigma)
-                {
-                    sg[g_index(h, s, (di.species + dj.species) as usize, k)] += 1.0;
+        self.grid.for_pairs(r_cut, width, height, |i, j, r, z_mid| {
+            let (di, dj) = (&f.disks[i], &f.disks[j]);
+            if let Some((h, _)) = g
+                && let Some((s, k)) = h.locate(r, z_mid, sigma)
+            {
+                sg[g_index(h, s, (di.species + dj.species) as usize, k)] += 1.0;
+            }
+            if let Some((h, _)) = t
+                && let Some((s, k)) = h.locate(r, z_mid, sigma)
+            {
+                for (a, b) in [(di, dj), (dj, di)] {
+                    let combo = 2 * a.species as usize + b.species as usize;
+                    let c = t_index(h, s, combo, k, 0);
+                    st[c] += 1.0;
+                    st[c + 1] += a.vx;
+                    st[c + 2] += a.vz;
+                    st[c + 3] += a.vx * a.vx + a.vz * a.vz;
                 }
-                if let Some((h, _)) = t
-                    && let Some((s, k)) = h.locate(r, z_mid, sigma)
-                {
-                    for (a, b) in [(di, dj), (dj, di)] {
-                        let combo = 2 * a.species as usize + b.species as usize;
-                        let c = t_index(h, s, combo, k, 0);
-                        st[c] += 1.0;
-                        st[c + 1] += a.vx;
-                        st[c + 2] += a.vz;
-                        st[c + 3] += a.vx * a.vx + a.vz * a.vz;
-                    }
-                }
-            });
+            }
+        });
         if let Some((_, series)) = &mut self.g {
             series.push(&self.scratch_g);
         }
@@ -590,12 +590,17 @@ fn contact_value(
     })
 }
 
-/// A cell grid for the pair pass, rebuilt each sample (cells ≥ r_cut wide, periodic in x,
-/// and in z for a periodic box). Each unordered pair is visited once.
+/// A cell grid for the pair pass, rebuilt each sample: cells at least r_cut/[`REACH`] wide
+/// (periodic in x, and in z for a periodic box), each cell compared with the cells up to
+/// `REACH` away, so each unordered pair is visited once. Finer cells than r_cut visit fewer
+/// pairs beyond r_cut: the stencil covers (2·REACH + 1)²/REACH² r_cut² around a disk
+/// against 9 r_cut² for cells of r_cut (6.25 against 9 at REACH = 2).
 #[derive(Debug, Default, Clone)]
 struct Grid {
     nx: usize,
     nz: usize,
+    /// Cells compared along each axis: `REACH`, or fewer for a box too small for it.
+    reach: usize,
     cell_w: f64,
     cell_h: f64,
     z0: f64,
@@ -603,15 +608,31 @@ struct Grid {
     order: Vec<u32>,
     start: Vec<u32>,
     cell: Vec<u32>,
+    /// Positions in `order`'s order, so a cell's disks are contiguous in memory.
+    xs: Vec<f64>,
+    zs: Vec<f64>,
 }
+
+/// Cells of the pair grid per r_cut (see [`Grid`]).
+const REACH: usize = 2;
 
 impl Grid {
     fn build(&mut self, disks: &[DiskView], r_cut: f64, width: f64, height: Option<f64>) {
-        self.nx = ((width / r_cut).floor() as usize).max(1);
+        // The finest reach that leaves 2·reach + 1 distinct cells along each periodic axis
+        // (with fewer, neighbouring cells repeat); 0 means every pair.
+        let fits = |reach: usize, length: f64| {
+            ((length / r_cut * reach as f64).floor() as usize) > 2 * reach
+        };
+        self.reach = (1..=REACH)
+            .rev()
+            .find(|&q| fits(q, width) && height.is_none_or(|h| fits(q, h)))
+            .unwrap_or(0);
+        let per_cut = self.reach.max(1) as f64;
+        self.nx = ((width / r_cut * per_cut).floor() as usize).max(1);
         self.cell_w = width / self.nx as f64;
         match height {
             Some(h) => {
-                self.nz = ((h / r_cut).floor() as usize).max(1);
+                self.nz = ((h / r_cut * per_cut).floor() as usize).max(1);
                 self.cell_h = h / self.nz as f64;
                 self.z0 = 0.0;
             }
@@ -622,9 +643,9 @@ impl Grid {
                         (a.min(d.z), b.max(d.z))
                     });
                 self.z0 = if lo.is_finite() { lo } else { 0.0 };
-                self.cell_h = r_cut;
+                self.cell_h = r_cut / per_cut;
                 self.nz = if hi.is_finite() {
-                    ((hi - self.z0) / r_cut).floor() as usize + 1
+                    ((hi - self.z0) / self.cell_h).floor() as usize + 1
                 } else {
                     1
                 };
@@ -655,62 +676,67 @@ impl Grid {
             self.order[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+        self.xs.clear();
+        self.zs.clear();
+        self.xs
+            .extend(self.order.iter().map(|&i| disks[i as usize].x));
+        self.zs
+            .extend(self.order.iter().map(|&i| disks[i as usize].z));
     }
 
-    /// Calls `f(i, j, r, z_mid)` once for every unordered pair closer than r_cut.
+    /// Calls `f(i, j, r, z_mid)` once for every unordered pair closer than r_cut (i, j
+    /// indices into the disks the grid was built from).
     fn for_pairs(
         &self,
-        disks: &[DiskView],
         r_cut: f64,
         width: f64,
         height: Option<f64>,
         mut f: impl FnMut(usize, usize, f64, f64),
     ) {
-        let r2 = r_cut * r_cut;
-        let (nx, nz) = (self.nx, self.nz);
-        let periodic_z = height.is_some();
-        // With fewer than 3 cells along a periodic direction, neighbouring cells repeat:
-        // fall back to every pair.
-        if nx < 3 || (periodic_z && nz < 3) {
-            for i in 0..disks.len() {
-                for j in i + 1..disks.len() {
-                    visit(disks, i, j, r2, width, height, &mut f);
-                }
+        let pass = Pass {
+            grid: self,
+            r2: r_cut * r_cut,
+            width,
+            height,
+        };
+        let n = self.order.len();
+        if self.reach == 0 {
+            for a in 0..n {
+                pass.against(a, a + 1..n, &mut f);
             }
             return;
         }
-        let cell = |cx: usize, cz: usize| {
-            &self.order[self.start[cz * nx + cx] as usize..self.start[cz * nx + cx + 1] as usize]
+        let (nx, nz, reach) = (self.nx, self.nz, self.reach);
+        let range = |cx: usize, cz: usize| {
+            let c = cz * nx + cx;
+            self.start[c] as usize..self.start[c + 1] as usize
         };
         for cz in 0..nz {
-            for cx in 0..nx {
-                let here = cell(cx, cz);
-                for (a, &i) in here.iter().enumerate() {
-                    for &j in &here[a + 1..] {
-                        visit(disks, i as usize, j as usize, r2, width, height, &mut f);
-                    }
-                }
-                // Half of the neighbours: right, and the three above.
-                let right = (cx + 1) % nx;
-                let up = if cz + 1 < nz {
-                    Some(cz + 1)
-                } else if periodic_z {
-                    Some(0)
+            // Rows above, up to `reach` (wrapped in a periodic box, cut at the top otherwise).
+            let rows_above = (1..=reach).filter_map(|d| {
+                if cz + d < nz {
+                    Some(cz + d)
+                } else if height.is_some() {
+                    Some((cz + d) % nz)
                 } else {
                     None
-                };
-                let others = [
-                    Some((right, cz)),
-                    up.map(|uz| ((cx + nx - 1) % nx, uz)),
-                    up.map(|uz| (cx, uz)),
-                    up.map(|uz| (right, uz)),
-                ];
-                for (ox, oz) in others.into_iter().flatten() {
-                    let there = cell(ox, oz);
-                    for &i in here {
-                        for &j in there {
-                            visit(disks, i as usize, j as usize, r2, width, height, &mut f);
-                        }
+                }
+            });
+            for cx in 0..nx {
+                let here = range(cx, cz);
+                for a in here.clone() {
+                    pass.against(a, a + 1..here.end, &mut f);
+                }
+                // Half of the neighbours: `reach` cells to the right in this row, and the
+                // 2·reach + 1 cells centred on this column in each row above.
+                let right = (1..=reach).map(|d| ((cx + d) % nx, cz));
+                let above = rows_above
+                    .clone()
+                    .flat_map(|uz| (0..=2 * reach).map(move |d| ((cx + nx + d - reach) % nx, uz)));
+                for (ox, oz) in right.chain(above) {
+                    let there = range(ox, oz);
+                    for a in here.clone() {
+                        pass.against(a, there.clone(), &mut f);
                     }
                 }
             }
@@ -718,31 +744,42 @@ impl Grid {
     }
 }
 
-#[inline]
-fn visit(
-    disks: &[DiskView],
-    i: usize,
-    j: usize,
+/// One sample's pair search over a built [`Grid`].
+struct Pass<'a> {
+    grid: &'a Grid,
     r2: f64,
     width: f64,
     height: Option<f64>,
-    f: &mut impl FnMut(usize, usize, f64, f64),
-) {
-    let (a, b) = (&disks[i], &disks[j]);
-    // Minimum image by comparison (coordinates are wrapped into the box, so |dx| < L_x):
-    // the same pairs and distances as subtracting L·round(dx/L), without a libm call.
-    let dx = crate::sim::minimum_image(b.x - a.x, width);
-    let mut dz = b.z - a.z;
-    if let Some(h) = height {
-        dz = crate::sim::minimum_image(dz, h);
-    }
-    let d2 = dx * dx + dz * dz;
-    if d2 < r2 {
-        let mut z_mid = a.z + 0.5 * dz;
-        if let Some(h) = height {
-            z_mid = z_mid.rem_euclid(h);
+}
+
+impl Pass<'_> {
+    /// Calls `f` for disk `a` (a position in the grid's order) and each disk at positions
+    /// `others` closer than r_cut: minimum image by comparison (coordinates are wrapped
+    /// into the box, so |dx| < L_x), the midpoint wrapped into a periodic box.
+    #[inline(always)]
+    fn against(
+        &self,
+        a: usize,
+        others: std::ops::Range<usize>,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+    ) {
+        let g = self.grid;
+        let (xa, za) = (g.xs[a], g.zs[a]);
+        for b in others {
+            let dx = crate::sim::minimum_image(g.xs[b] - xa, self.width);
+            let mut dz = g.zs[b] - za;
+            if let Some(h) = self.height {
+                dz = crate::sim::minimum_image(dz, h);
+            }
+            let d2 = dx * dx + dz * dz;
+            if d2 < self.r2 {
+                let mut z_mid = za + 0.5 * dz;
+                if let Some(h) = self.height {
+                    z_mid = z_mid.rem_euclid(h);
+                }
+                f(g.order[a] as usize, g.order[b] as usize, d2.sqrt(), z_mid);
+            }
         }
-        f(i, j, d2.sqrt(), z_mid);
     }
 }
 
@@ -764,25 +801,47 @@ mod tests {
     fn grid_visits_every_close_pair_once() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
-        for height in [None, Some(17.0)] {
+        let r_cut = 2.5;
+        // Widths giving the full stencil (20, 13) and every pair (6, too narrow for it).
+        for (width, height) in [
+            (20.0, None),
+            (20.0, Some(17.0)),
+            (13.0, Some(13.0)),
+            (6.0, None),
+            (20.0, Some(6.0)),
+        ] {
             let disks: Vec<DiskView> = (0..300)
-                .map(|_| view(rng.random::<f64>() * 20.0, rng.random::<f64>() * 17.0))
+                .map(|_| {
+                    let z = rng.random::<f64>() * height.unwrap_or(17.0);
+                    view(rng.random::<f64>() * width, z)
+                })
                 .collect();
             let mut grid = Grid::default();
-            grid.build(&disks, 2.5, 20.0, height);
-            let mut seen = std::collections::BTreeSet::new();
-            grid.for_pairs(&disks, 2.5, 20.0, height, |i, j, _, _| {
-                assert!(seen.insert((i.min(j), i.max(j))), "pair visited twice");
+            grid.build(&disks, r_cut, width, height);
+            let mut seen = std::collections::BTreeMap::new();
+            grid.for_pairs(r_cut, width, height, |i, j, r, _| {
+                let key = (i.min(j), i.max(j));
+                assert!(seen.insert(key, r).is_none(), "pair visited twice");
             });
-            let mut brute = std::collections::BTreeSet::new();
+            let mut brute = std::collections::BTreeMap::new();
             for i in 0..disks.len() {
                 for j in i + 1..disks.len() {
-                    visit(&disks, i, j, 6.25, 20.0, height, &mut |i, j, _, _| {
-                        brute.insert((i, j));
-                    });
+                    let dx = crate::sim::minimum_image(disks[j].x - disks[i].x, width);
+                    let mut dz = disks[j].z - disks[i].z;
+                    if let Some(h) = height {
+                        dz = crate::sim::minimum_image(dz, h);
+                    }
+                    let r = dx.hypot(dz);
+                    if r < r_cut {
+                        brute.insert((i, j), r);
+                    }
                 }
             }
-            assert_eq!(seen, brute);
+            assert_eq!(seen.len(), brute.len(), "width {width}, height {height:?}");
+            for (key, r) in &brute {
+                let got = seen[key];
+                assert!((got - r).abs() < 1e-12, "{key:?}: {got} vs {r}");
+            }
         }
     }
 }
