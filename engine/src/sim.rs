@@ -15,7 +15,7 @@ use crate::init;
 use crate::predict::{self, Wall};
 use crate::queue::EventTree;
 use crate::spec::RunSpec;
-use crate::watchdog::Watchdog;
+use crate::watchdog::{self, Watchdog};
 use serde::{Deserialize, Serialize};
 
 /// What a pending event is.
@@ -103,10 +103,7 @@ pub enum EngineError {
     #[error(
         "inelastic collapse: {rate:.3e} events per disk per unit time at t = {time}, above \
          collapse.max_event_rate = {max_rate:.1e}; the busiest disks are {disks:?}, around \
-         (x, z) = ({x:.2}, {z:.2}). Hard disks cannot follow a cluster collapsing or a bed \
-         come to rest in a crystal at contact (a static floor with inelastic disks ends so): \
-         use a collapse remedy (collapse.model = \"tc\" or \"velocity\") or drive the bed, \
-         or raise collapse.max_event_rate if this rate is genuine"
+         (x, z) = ({x:.2}, {z:.2}). {cause}"
     )]
     Collapse {
         rate: f64,
@@ -115,6 +112,8 @@ pub enum EngineError {
         disks: Vec<usize>,
         x: f64,
         z: f64,
+        /// The likely cause and what to do ([`crate::watchdog::cause`]).
+        cause: String,
     },
 }
 
@@ -361,13 +360,37 @@ impl Simulation {
             if self.counters.events >= self.watchdog.next_check {
                 let now = self.time();
                 self.watchdog
-                    .check(self.counters.events, now, i, &self.disks)?;
+                    .check(self.counters.events, now, i, &self.disks)
+                    .map_err(|e| self.explain(e))?;
             }
         }
         if target > self.now {
             self.now = target;
         }
         Ok(())
+    }
+
+    /// Fills in the cause of a collapse error from the run's setting and where the busiest
+    /// disks are now.
+    fn explain(&self, mut e: EngineError) -> EngineError {
+        if let EngineError::Collapse { disks, cause, .. } = &mut e {
+            let (now, g) = (self.now, self.p.g);
+            let heights: Vec<f64> = disks
+                .iter()
+                .map(|&i| self.disks[i].position_at(now, g).1)
+                .collect();
+            let setting = watchdog::Setting {
+                width: self.p.width,
+                sigma: self.p.sigma,
+                floor_contact: self.floor().map(|f| f.position(now) + self.p.radius),
+                static_floor: matches!(self.floor(), Some(Floor::Static)),
+                remedy: self.p.rules.remedy,
+                t_c: self.p.rules.t_c,
+                v_c: self.p.rules.v_c,
+            };
+            *cause = watchdog::cause(&setting, &heights);
+        }
+        e
     }
 
     /// Subtracts `shift` from every stored time.

@@ -12,6 +12,7 @@
 
 use crate::disks::Disk;
 use crate::sim::EngineError;
+use crate::spec::CollapseModel;
 use serde::{Deserialize, Serialize};
 
 /// Events per disk between two checks.
@@ -102,7 +103,69 @@ impl Watchdog {
             disks: order,
             x,
             z,
+            cause: String::new(),
         }
+    }
+}
+
+/// What [`cause`] needs to know about a run.
+pub struct Setting {
+    /// L_x and σ.
+    pub width: f64,
+    pub sigma: f64,
+    /// Height of a centre touching the floor now (None without a floor).
+    pub floor_contact: Option<f64>,
+    pub static_floor: bool,
+    pub remedy: CollapseModel,
+    pub t_c: f64,
+    pub v_c: f64,
+}
+
+/// Disks within this distance (in σ) of floor contact count as resting on the floor.
+const ON_FLOOR: f64 = 0.01;
+
+/// The likely cause of a collapse, from the run's setting and the heights of the busiest
+/// disks, and what to do about it (measured by `study stress`, README "Stability"):
+/// - busiest disks all on the floor and L_x a whole number n of diameters: the floor row
+///   of n disks side by side spans the periodic width exactly; as the bed settles its free
+///   length goes to zero and its collision rate diverges whatever the remedy;
+/// - no remedy: inelastic collapse proper;
+/// - TC on a static floor: a bed at rest keeps colliding ~10/t_c times per disk per unit
+///   time (1.2e4 measured at t_c = 1e-3), so small t_c reaches the limit;
+/// - otherwise a cluster or a bed at rest that the remedy does not hold.
+pub fn cause(s: &Setting, heights: &[f64]) -> String {
+    let per_row = s.width / s.sigma;
+    let on_floor = s.floor_contact.is_some_and(|c| {
+        !heights.is_empty() && heights.iter().all(|&z| z - c < ON_FLOOR * s.sigma)
+    });
+    if on_floor && (per_row - per_row.round()).abs() < 1e-9 {
+        return format!(
+            "They lie in the floor row, and L_x = {per_row}σ holds exactly {per_row} disks side \
+             by side: as the bed settles that row's free length goes to zero and its collision \
+             rate diverges whatever the collapse remedy (hard disks do this). Use a width that \
+             is not a whole number of diameters (e.g. {}σ), or drive the bed harder",
+            per_row.round() + 0.5
+        );
+    }
+    match s.remedy {
+        CollapseModel::None => "No collapse remedy is set, and inelastic disks collapse \
+             (infinitely many collisions in a finite time): use collapse.model = \"tc\" or \
+             \"velocity\""
+            .into(),
+        CollapseModel::Tc if s.static_floor => format!(
+            "On a static floor the bed comes to rest, and under the TC remedy a bed at rest \
+             keeps colliding about 10/t_c times per disk per unit time (t_c = {:.0e} here): \
+             raise collapse.t_c (1e-3 gives ~1e4) or use collapse.model = \"velocity\" \
+             (v_c = 1e-2 holds 680 disks at ~850 events per disk per unit time), or raise \
+             collapse.max_event_rate",
+            s.t_c
+        ),
+        _ => format!(
+            "Hard disks cannot follow a cluster collapsing or a bed come to rest in a crystal \
+             at contact: raise the remedy's threshold (t_c = {:.0e}, v_c = {:.0e}) or drive \
+             the bed, or raise collapse.max_event_rate if this rate is genuine",
+            s.t_c, s.v_c
+        ),
     }
 }
 

@@ -36,19 +36,64 @@ fn collapse_without_a_remedy_is_stopped_by_the_watchdog_naming_the_disks() {
     }
 }
 
+/// A small bed of inelastic disks on a static floor, L_x = `width`, velocity remedy v_c = 1e-2.
+fn static_bed(width: f64) -> engine::RunSpec {
+    spec(&format!(
+        "[system]\nn_total = 120\nn_b = 20\nalpha_a = 0.9\nalpha_b = 0.5\nwidth = {width}\n\
+         [floor]\nwaveform = \"static\"\n[collapse]\nmodel = \"velocity\"\nv_c = 1e-2\n"
+    ))
+}
+
 #[test]
-fn a_bed_on_a_static_floor_comes_to_rest_and_the_watchdog_stops_it() {
-    // Inelastic disks on a static floor settle into a crystal at contact, whose collision
-    // rate diverges whatever the remedy; a lower limit than the default stops it sooner.
+fn a_bed_at_rest_on_a_static_floor_runs_to_its_duration_at_a_bounded_rate() {
+    // Below v_c collisions are elastic: the bed settles into a crystal whose disks keep
+    // rattling at ~v_c, at a steady event rate (the paper's bed: ~850 per disk per unit
+    // time, `study stress`).
+    let mut sim = Simulation::new(&static_bed(12.5)).unwrap();
+    let (overlap, below) = audited(&mut sim, 150.0, 15);
+    let settled = sim.counters().events;
+    let (overlap2, below2) = audited(&mut sim, 200.0, 5);
+    let rate = (sim.counters().events - settled) as f64 / (120.0 * 50.0);
+    println!(
+        "events per disk per unit time at rest: {rate:.0}; energy {}",
+        sim.energy()
+    );
+    assert!(rate < 1e4, "{rate}");
+    assert!(overlap.max(overlap2) < 1e-9 && below.max(below2) < 1e-9);
+    // At rest: all energy potential, the kinetic part ~ v_c² per disk.
+    let kinetic: f64 = sim.disks().map(|d| 0.5 * (d.vx * d.vx + d.vz * d.vz)).sum();
+    assert!(kinetic / 120.0 < 1e-3, "{kinetic}");
+}
+
+#[test]
+fn a_floor_row_that_fits_the_width_exactly_jams_and_the_watchdog_says_so() {
+    // L_x = 12σ: a floor row of 12 disks spans the periodic width with no slack, and its
+    // collision rate diverges as the bed settles, whatever the remedy.
+    let mut sim = Simulation::new(&static_bed(12.0)).unwrap();
+    match sim.advance_to(1000.0) {
+        Err(EngineError::Collapse { cause, z, .. }) => {
+            println!("{cause}");
+            assert!(cause.contains("floor row") && z < 0.51, "{cause}");
+        }
+        other => panic!("expected the watchdog to stop the run, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_bed_at_rest_under_tc_with_a_small_t_c_is_stopped_with_its_cause() {
+    // TC (default t_c = 1e-5) lets a bed at rest collide ~10/t_c times per disk per unit
+    // time; a lower limit than the default stops it sooner.
     let s = spec(
-        "[system]\nn_b = 40\nalpha_a = 0.9\nalpha_b = 0.5\n[floor]\nwaveform = \"static\"\n\
-         [collapse]\nmax_event_rate = 1e4\n",
+        "[system]\nn_b = 40\nalpha_a = 0.9\nalpha_b = 0.5\nwidth = 50.5\n\
+         [floor]\nwaveform = \"static\"\n[collapse]\nmax_event_rate = 1e4\n",
     );
     let mut sim = Simulation::new(&s).unwrap();
     let err = sim.advance_to(1000.0).unwrap_err();
     println!("{err}");
-    assert!(matches!(err, EngineError::Collapse { .. }), "{err}");
-    assert!(err.to_string().contains("busiest disks"));
+    match err {
+        EngineError::Collapse { cause, .. } => assert!(cause.contains("TC remedy"), "{cause}"),
+        other => panic!("expected a collapse, got {other:?}"),
+    }
 }
 
 #[test]

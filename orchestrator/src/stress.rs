@@ -5,8 +5,8 @@
 //! of spinning. One row per case.
 //!
 //! A case either must run to its duration, or must be stopped by the engine's collapse
-//! watchdog with an error naming the disks (a bed on a static floor comes to rest in a
-//! crystal at contact, which hard disks cannot follow). The regime column shows where the
+//! watchdog with an error naming the disks and the expected cause (a floor row spanning the
+//! periodic width exactly jams; TC at a small t_c cannot hold a bed at rest; no remedy). The regime column shows where the
 //! run left the model (`engine::regime`: collapse remedy busy, solid).
 
 use crate::error::Failure;
@@ -31,8 +31,9 @@ pub struct Case {
 pub enum Expect {
     /// At its duration, with no overlap, nobody below the floor, energy kept if elastic.
     Duration,
-    /// Stopped by the collapse watchdog (`engine::watchdog`), cleanly, with the disks named.
-    Watchdog,
+    /// Stopped by the collapse watchdog (`engine::watchdog`), cleanly, with the disks named
+    /// and a cause containing this text.
+    Watchdog(&'static str),
 }
 
 /// What a case did.
@@ -53,6 +54,9 @@ pub struct Row {
     pub wall_s: f64,
     pub verdict: String,
 }
+
+/// The static-floor bed: the paper's 680 disks, α_A = 0.9, α_B = 0.5, N_B = 40.
+const STATIC_BED: &str = "n_b = 40\nalpha_a = 0.9\nalpha_b = 0.5";
 
 fn spec(text: &str) -> RunSpec {
     RunSpec::from_toml_str(text).unwrap_or_else(|e| panic!("stress case: {e}\n{text}"))
@@ -163,12 +167,25 @@ pub fn cases(quick: bool) -> Vec<Case> {
             1000.0,
             false,
         ),
+        // A static floor: the bed comes to rest. The velocity remedy holds it at a bounded
+        // rate; TC at its default t_c collides ~10/t_c times per disk at rest, over the
+        // watchdog's limit; and at L_x = 50σ the floor row of 50 disks jams (see
+        // `engine::watchdog::cause`).
+        case(
+            "static floor at rest, v_c = 1e-2, L_x = 50.5",
+            bed(
+                &format!("{STATIC_BED}\nwidth = 50.5"),
+                "[floor]\nwaveform = \"static\"\n[collapse]\nmodel = \"velocity\"\nv_c = 1e-2",
+            ),
+            300.0,
+            false,
+        ),
         Case {
-            expect: Expect::Watchdog,
+            expect: Expect::Watchdog("TC remedy"),
             ..case(
-                "static floor, inelastic: comes to rest",
+                "static floor, TC t_c = 1e-5, L_x = 50.5",
                 bed(
-                    "n_b = 40\nalpha_a = 0.9\nalpha_b = 0.5",
+                    &format!("{STATIC_BED}\nwidth = 50.5"),
                     "[floor]\nwaveform = \"static\"",
                 ),
                 1000.0,
@@ -176,7 +193,19 @@ pub fn cases(quick: bool) -> Vec<Case> {
             )
         },
         Case {
-            expect: Expect::Watchdog,
+            expect: Expect::Watchdog("floor row"),
+            ..case(
+                "static floor, v_c = 1e-2, L_x = 50 (a row fits exactly)",
+                bed(
+                    STATIC_BED,
+                    "[floor]\nwaveform = \"static\"\n[collapse]\nmodel = \"velocity\"\nv_c = 1e-2",
+                ),
+                1000.0,
+                false,
+            )
+        },
+        Case {
+            expect: Expect::Watchdog("No collapse remedy"),
             ..case(
                 "both alpha = 0.5, no collapse remedy",
                 bed(
@@ -295,11 +324,16 @@ pub fn run(case: &Case, budget_s: f64) -> Row {
         return row;
     }
     row.verdict = match (outcome, case.expect) {
-        (Err(EngineError::Collapse { disks, z, .. }), Expect::Watchdog) => {
-            format!("ok: watchdog stopped it, disks {disks:?} at z = {z:.2}")
+        (
+            Err(EngineError::Collapse {
+                disks, z, cause, ..
+            }),
+            Expect::Watchdog(why),
+        ) if cause.contains(why) => {
+            format!("ok: watchdog stopped it ({why}), disks {disks:?} at z = {z:.2}")
         }
         (Err(e), _) => format!("FAIL: {e}"),
-        (Ok(()), Expect::Watchdog) => "FAIL: ran to its duration, expected a collapse".into(),
+        (Ok(()), Expect::Watchdog(_)) => "FAIL: ran to its duration, expected a collapse".into(),
         (Ok(()), _) if row.max_overlap > 1e-9 => format!("FAIL: overlap {:.1e}", row.max_overlap),
         (Ok(()), _) if row.max_below_floor > 1e-9 => {
             format!("FAIL: below floor {:.1e}", row.max_below_floor)
