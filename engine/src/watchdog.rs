@@ -126,19 +126,24 @@ const ON_FLOOR: f64 = 0.01;
 
 /// The likely cause of a collapse, from the run's setting and the heights of the busiest
 /// disks, and what to do about it (measured by `study stress`, README "Stability"):
-/// - busiest disks all on the floor and L_x a whole number n of diameters: the floor row
-///   of n disks side by side spans the periodic width exactly; as the bed settles its free
-///   length goes to zero and its collision rate diverges whatever the remedy;
 /// - no remedy: inelastic collapse proper;
+/// - several busiest disks, all on the floor, and L_x a whole number n of diameters: the
+///   floor row of n disks side by side spans the periodic width exactly; as the bed settles
+///   its free length goes to zero and its collision rate diverges whatever the remedy;
 /// - TC on a static floor: a bed at rest keeps colliding ~10/t_c times per disk per unit
 ///   time (1.2e4 measured at t_c = 1e-3), so small t_c reaches the limit;
 /// - otherwise a cluster or a bed at rest that the remedy does not hold.
 pub fn cause(s: &Setting, heights: &[f64]) -> String {
+    if s.remedy == CollapseModel::None {
+        return "No collapse remedy is set, and inelastic disks collapse (infinitely many \
+                collisions in a finite time): use collapse.model = \"tc\" or \"velocity\""
+            .into();
+    }
     let per_row = s.width / s.sigma;
-    let on_floor = s.floor_contact.is_some_and(|c| {
-        !heights.is_empty() && heights.iter().all(|&z| z - c < ON_FLOOR * s.sigma)
-    });
-    if on_floor && (per_row - per_row.round()).abs() < 1e-9 {
+    let row_on_floor = heights.len() > 1
+        && s.floor_contact
+            .is_some_and(|c| heights.iter().all(|&z| z - c < ON_FLOOR * s.sigma));
+    if row_on_floor && (per_row - per_row.round()).abs() < 1e-9 {
         return format!(
             "They lie in the floor row, and L_x = {per_row}σ holds exactly {per_row} disks side \
              by side: as the bed settles that row's free length goes to zero and its collision \
@@ -147,26 +152,22 @@ pub fn cause(s: &Setting, heights: &[f64]) -> String {
             per_row.round() + 0.5
         );
     }
-    match s.remedy {
-        CollapseModel::None => "No collapse remedy is set, and inelastic disks collapse \
-             (infinitely many collisions in a finite time): use collapse.model = \"tc\" or \
-             \"velocity\""
-            .into(),
-        CollapseModel::Tc if s.static_floor => format!(
+    if s.remedy == CollapseModel::Tc && s.static_floor {
+        return format!(
             "On a static floor the bed comes to rest, and under the TC remedy a bed at rest \
              keeps colliding about 10/t_c times per disk per unit time (t_c = {:.0e} here): \
              raise collapse.t_c (1e-3 gives ~1e4) or use collapse.model = \"velocity\" \
              (v_c = 1e-2 holds 680 disks at ~850 events per disk per unit time), or raise \
              collapse.max_event_rate",
             s.t_c
-        ),
-        _ => format!(
-            "Hard disks cannot follow a cluster collapsing or a bed come to rest in a crystal \
-             at contact: raise the remedy's threshold (t_c = {:.0e}, v_c = {:.0e}) or drive \
-             the bed, or raise collapse.max_event_rate if this rate is genuine",
-            s.t_c, s.v_c
-        ),
+        );
     }
+    format!(
+        "Hard disks cannot follow a cluster collapsing or a bed come to rest in a crystal at \
+         contact: raise the remedy's threshold (t_c = {:.0e}, v_c = {:.0e}) or drive the bed, \
+         or raise collapse.max_event_rate if this rate is genuine",
+        s.t_c, s.v_c
+    )
 }
 
 #[cfg(test)]
