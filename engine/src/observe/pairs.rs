@@ -76,15 +76,18 @@ impl Histogram {
         if r >= self.r_max {
             return None;
         }
-        // For q ≥ 0, `q as u32` is ⌊q⌋ (and a cast, where `floor` is a libm call on
-        // baseline x86-64); NaN fails `q >= 0` and casts to 0. r < r_max bounds k.
-        // Range checks in floating point, then a cast to u32 (cheaper than to usize).
+        // For q ≥ 0, `q as u32` is ⌊q⌋ (a saturating cast, cheaper than to usize, where
+        // `floor` is a libm call on baseline x86-64); NaN fails `q >= 0`. r < r_max bounds k.
         let s = z_mid / self.slab;
-        if !(s >= 0.0 && s < self.n_slabs as f64) {
+        if !(s >= 0.0) {
+            return None;
+        }
+        let s = s as u32 as usize;
+        if s >= self.n_slabs {
             return None;
         }
         let k = (((r - sigma) / self.dr).max(0.0) as u32 as usize).min(self.n_r - 1);
-        Some((s as u32 as usize, k))
+        Some((s, k))
     }
 
     fn r_centre(&self, k: usize, sigma: f64) -> f64 {
@@ -220,10 +223,12 @@ impl Observable for PairObserver {
                 for (a, b) in [(di, dj), (dj, di)] {
                     let combo = 2 * a.species as usize + b.species as usize;
                     let c = t_index(h, s, combo, k, 0);
-                    st[c] += 1.0;
-                    st[c + 1] += a.vx;
-                    st[c + 2] += a.vz;
-                    st[c + 3] += a.vx * a.vx + a.vz * a.vz;
+                    let sums: &mut [f64; T_SUMS] =
+                        (&mut st[c..c + T_SUMS]).try_into().expect("T_SUMS slots");
+                    sums[0] += 1.0;
+                    sums[1] += a.vx;
+                    sums[2] += a.vz;
+                    sums[3] += a.vx * a.vx + a.vz * a.vz;
                 }
             }
         });
@@ -696,13 +701,20 @@ impl Grid {
         let pass = Pass {
             grid: self,
             r2: r_cut * r_cut,
-            width,
             height,
         };
         let n = self.order.len();
         if self.reach == 0 {
             for a in 0..n {
-                pass.against(a, a + 1..n, &mut f);
+                for b in a + 1..n {
+                    let dx = crate::sim::minimum_image(self.xs[b] - self.xs[a], width);
+                    let dz = self.zs[b] - self.zs[a];
+                    let dz = height.map_or(dz, |h| crate::sim::minimum_image(dz, h));
+                    let d2 = dx * dx + dz * dz;
+                    if d2 < pass.r2 {
+                        pass.report(a, b, dz, d2, &mut f);
+                    }
+                }
             }
             return;
         }
@@ -711,32 +723,42 @@ impl Grid {
             let c = cz * nx + cx;
             self.start[c] as usize..self.start[c + 1] as usize
         };
+        // A neighbour `d` columns away (−reach ≤ d ≤ reach) and the shift of its x that
+        // makes the separation the minimum image (the cell lies across the periodic edge).
+        let column = |cx: usize, d: isize| {
+            let c = cx as isize + d;
+            if c < 0 {
+                ((c + nx as isize) as usize, -width)
+            } else if c >= nx as isize {
+                ((c - nx as isize) as usize, width)
+            } else {
+                (c as usize, 0.0)
+            }
+        };
+        let reach_i = reach as isize;
         for cz in 0..nz {
-            // Rows above, up to `reach` (wrapped in a periodic box, cut at the top otherwise).
-            let rows_above = (1..=reach).filter_map(|d| {
-                if cz + d < nz {
-                    Some(cz + d)
-                } else if height.is_some() {
-                    Some((cz + d) % nz)
-                } else {
-                    None
-                }
+            // Rows above, up to `reach`, with their z shift (wrapped in a periodic box, cut
+            // at the top otherwise).
+            let rows_above = (1..=reach).filter_map(|d| match height {
+                _ if cz + d < nz => Some((cz + d, 0.0)),
+                Some(h) => Some(((cz + d) % nz, h)),
+                None => None,
             });
             for cx in 0..nx {
                 let here = range(cx, cz);
                 for a in here.clone() {
-                    pass.against(a, a + 1..here.end, &mut f);
+                    pass.against(a, a + 1..here.end, 0.0, 0.0, &mut f);
                 }
                 // Half of the neighbours: `reach` cells to the right in this row, and the
                 // 2·reach + 1 cells centred on this column in each row above.
-                let right = (1..=reach).map(|d| ((cx + d) % nx, cz));
+                let right = (1..=reach_i).map(|d| (column(cx, d), (cz, 0.0)));
                 let above = rows_above
                     .clone()
-                    .flat_map(|uz| (0..=2 * reach).map(move |d| ((cx + nx + d - reach) % nx, uz)));
-                for (ox, oz) in right.chain(above) {
+                    .flat_map(|row| (-reach_i..=reach_i).map(move |d| (column(cx, d), row)));
+                for ((ox, sx), (oz, sz)) in right.chain(above) {
                     let there = range(ox, oz);
                     for a in here.clone() {
-                        pass.against(a, there.clone(), &mut f);
+                        pass.against(a, there.clone(), sx, sz, &mut f);
                     }
                 }
             }
@@ -748,38 +770,52 @@ impl Grid {
 struct Pass<'a> {
     grid: &'a Grid,
     r2: f64,
-    width: f64,
     height: Option<f64>,
 }
 
 impl Pass<'_> {
     /// Calls `f` for disk `a` (a position in the grid's order) and each disk at positions
-    /// `others` closer than r_cut: minimum image by comparison (coordinates are wrapped
-    /// into the box, so |dx| < L_x), the midpoint wrapped into a periodic box.
+    /// `others` closer than r_cut, the separation shifted by `sx`, `sz` (0 or ± the period:
+    /// the minimum image, found per cell rather than per pair).
     #[inline(always)]
     fn against(
         &self,
         a: usize,
         others: std::ops::Range<usize>,
+        sx: f64,
+        sz: f64,
         f: &mut impl FnMut(usize, usize, f64, f64),
     ) {
         let g = self.grid;
         let (xa, za) = (g.xs[a], g.zs[a]);
-        for b in others {
-            let dx = crate::sim::minimum_image(g.xs[b] - xa, self.width);
-            let mut dz = g.zs[b] - za;
-            if let Some(h) = self.height {
-                dz = crate::sim::minimum_image(dz, h);
-            }
+        let start = others.start;
+        let (xs, zs) = (&g.xs[others.clone()], &g.zs[others]);
+        for (k, (&xb, &zb)) in xs.iter().zip(zs).enumerate() {
+            let (dx, dz) = ((xb - xa) + sx, (zb - za) + sz);
             let d2 = dx * dx + dz * dz;
             if d2 < self.r2 {
-                let mut z_mid = za + 0.5 * dz;
-                if let Some(h) = self.height {
-                    z_mid = z_mid.rem_euclid(h);
-                }
-                f(g.order[a] as usize, g.order[b] as usize, d2.sqrt(), z_mid);
+                self.report(a, start + k, dz, d2, f);
             }
         }
+    }
+
+    /// Reports the pair at positions (a, b), closer than r_cut, with z_b − z_a = dz and
+    /// squared distance d2: the midpoint wrapped into a periodic box.
+    #[inline(always)]
+    fn report(
+        &self,
+        a: usize,
+        b: usize,
+        dz: f64,
+        d2: f64,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+    ) {
+        let g = self.grid;
+        let mut z_mid = g.zs[a] + 0.5 * dz;
+        if let Some(h) = self.height {
+            z_mid = z_mid.rem_euclid(h);
+        }
+        f(g.order[a] as usize, g.order[b] as usize, d2.sqrt(), z_mid);
     }
 }
 
