@@ -604,7 +604,7 @@ fn contact_value(
 struct Grid {
     nx: usize,
     nz: usize,
-    /// Cells compared along each axis: `REACH`, or fewer for a box too small for it.
+    /// Cells compared along each axis: `REACH`, or 0 (every pair) in a box too small for it.
     reach: usize,
     cell_w: f64,
     cell_h: f64,
@@ -623,15 +623,14 @@ const REACH: usize = 2;
 
 impl Grid {
     fn build(&mut self, disks: &[DiskView], r_cut: f64, width: f64, height: Option<f64>) {
-        // The finest reach that leaves 2·reach + 1 distinct cells along each periodic axis
-        // (with fewer, neighbouring cells repeat); 0 means every pair.
-        let fits = |reach: usize, length: f64| {
-            ((length / r_cut * reach as f64).floor() as usize) > 2 * reach
+        // The stencil needs 2·REACH + 1 distinct cells along each periodic axis (with fewer,
+        // neighbouring cells repeat); a box narrower than that (L < 2.5 r_cut) takes every pair.
+        let fits = |length: f64| ((length / r_cut * REACH as f64).floor() as usize) > 2 * REACH;
+        self.reach = if fits(width) && height.is_none_or(fits) {
+            REACH
+        } else {
+            0
         };
-        self.reach = (1..=REACH)
-            .rev()
-            .find(|&q| fits(q, width) && height.is_none_or(|h| fits(q, h)))
-            .unwrap_or(0);
         let per_cut = self.reach.max(1) as f64;
         self.nx = ((width / r_cut * per_cut).floor() as usize).max(1);
         self.cell_w = width / self.nx as f64;
