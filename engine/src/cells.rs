@@ -10,6 +10,7 @@
 //! block that fills up doubles every block (rare, and only ever growing). Checkpoints
 //! store the linked-list form of earlier versions.
 
+use crate::hugepages;
 use serde::{Deserialize, Serialize};
 
 /// Marks an empty slot or the end of a list.
@@ -114,12 +115,12 @@ impl From<CellLists> for Cells {
             width: l.width,
             height: l.height,
             cap: CHUNK,
-            block: vec![0; l.nx * l.nz],
+            block: hugepages::filled(0, l.nx * l.nz),
             pool: vec![NONE; CHUNK],
             free: vec![],
-            count: vec![0; l.nx * l.nz],
-            cell: vec![NONE; n],
-            coords: vec![[NONE; 2]; n],
+            count: hugepages::filled(0, l.nx * l.nz),
+            cell: hugepages::filled(NONE, n),
+            coords: hugepages::filled([NONE; 2], n),
         };
         // Inserting each list from its tail puts its head first again.
         for (c, &h) in l.head.iter().enumerate() {
@@ -158,12 +159,12 @@ impl Cells {
             width,
             height: height.unwrap_or(f64::INFINITY),
             cap: CHUNK,
-            block: vec![0; nx * nz],
+            block: hugepages::filled(0, nx * nz),
             pool: vec![NONE; CHUNK],
             free: vec![],
-            count: vec![0; nx * nz],
-            cell: vec![NONE; n],
-            coords: vec![[NONE; 2]; n],
+            count: hugepages::filled(0, nx * nz),
+            cell: hugepages::filled(NONE, n),
+            coords: hugepages::filled([NONE; 2], n),
         }
     }
 

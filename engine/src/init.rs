@@ -178,20 +178,24 @@ pub fn velocities(masses: &[f64], temperature: f64, rng: &mut Rng) -> Vec<(f64, 
 
 /// Builds the disks from positions, species and velocities, all stamped at time 0.
 pub fn disks(pos: &[(f64, f64)], species: &[u8], vel: &[(f64, f64)]) -> Vec<Disk> {
-    pos.iter()
-        .zip(species)
-        .zip(vel)
-        .map(|((&(x, z), &s), &(vx, vz))| Disk {
-            x,
-            z,
-            vx,
-            vz,
-            t: 0.0,
-            last: f64::NEG_INFINITY,
-            count: 0,
-            species: s,
-        })
-        .collect()
+    // The event loop's disk array, so in memory advised for huge pages.
+    let mut disks = crate::hugepages::with_capacity(pos.len());
+    disks.extend(
+        pos.iter()
+            .zip(species)
+            .zip(vel)
+            .map(|((&(x, z), &s), &(vx, vz))| Disk {
+                x,
+                z,
+                vx,
+                vz,
+                t: 0.0,
+                last: f64::NEG_INFINITY,
+                count: 0,
+                species: s,
+            }),
+    );
+    disks
 }
 
 /// A generator seeded from a 64-bit seed.

@@ -8,7 +8,8 @@
 //! - [`floor`]: floor waveforms and exact floor-contact times; [`predict`]: pair and
 //!   cell-wall times; [`collide`]: collision rules and the collapse remedy.
 //! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop;
-//!   [`watchdog`]: stops a collapsing run instead of letting it spin.
+//!   [`watchdog`]: stops a collapsing run instead of letting it spin; [`hugepages`]: the
+//!   large arrays on 2 MiB pages.
 //! - [`stats`]: time averages with blocking errors; [`observe`]: the observables.
 //! - [`run`]: the driver of one run (sampling grid, checkpoints); [`results`]: its output;
 //!   [`regime`]: warnings where a run left the regime the model describes.
@@ -20,6 +21,7 @@ pub mod cells;
 pub mod collide;
 pub mod disks;
 pub mod floor;
+pub mod hugepages;
 pub mod init;
 pub mod observe;
 pub mod predict;

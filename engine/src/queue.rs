@@ -52,7 +52,7 @@ impl EventTree {
     /// A tree for `n` events, all at +∞.
     pub fn new(n: usize) -> EventTree {
         let leaves = n.max(2).next_power_of_two();
-        let mut nodes = vec![Node::new(f64::INFINITY, 0); 2 * leaves];
+        let mut nodes = crate::hugepages::filled(Node::new(f64::INFINITY, 0), 2 * leaves);
         for (i, node) in nodes[leaves..].iter_mut().enumerate() {
             *node = Node::new(f64::INFINITY, i);
         }

@@ -11,6 +11,7 @@ use crate::cells::{Cells, NONE};
 use crate::collide::{self, Remedy, Rules};
 use crate::disks::Disk;
 use crate::floor::Floor;
+use crate::hugepages;
 use crate::init;
 use crate::predict::{self, Wall};
 use crate::queue::EventTree;
@@ -279,7 +280,7 @@ impl Simulation {
         let mut sim = Simulation {
             clock: Clock::new(floor.and_then(|f| f.period())),
             p,
-            events: vec![none; n],
+            events: hugepages::filled(none, n),
             disks,
             cells,
             queue: EventTree::new(n),
@@ -724,6 +725,9 @@ impl Simulation {
         let mut sim: Simulation =
             postcard::from_bytes(bytes).map_err(|e| EngineError::Checkpoint(e.to_string()))?;
         sim.queue = EventTree::from_times(sim.events.iter().map(|e| e.time));
+        // Moved to memory advised for huge pages (deserialising allocates plain vectors).
+        sim.disks = hugepages::copied(&sim.disks);
+        sim.events = hugepages::copied(&sim.events);
         Ok(sim)
     }
 }

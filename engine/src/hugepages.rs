@@ -1,0 +1,80 @@
+//! The engine's large arrays on transparent huge pages (Linux).
+//!
+//! An event reads the disk, its pending event, its cell's slots, a handful of neighbours and
+//! a path of the event tree, each at an address unrelated to the last event's. With N = 10⁶
+//! (≈ 160 MB of such arrays) and 4 KiB pages nearly every one of those reads also misses
+//! the TLB and walks the page tables. 2 MiB pages cover the arrays with a few hundred TLB
+//! entries. Where the kernel's THP mode is `madvise` (the usual default, and this machine's)
+//! only memory advised with `MADV_HUGEPAGE` gets them, so the arrays are advised when
+//! allocated, before they are first touched. Measured at N = 10⁶ (periodic box, η = 0.5):
+//! 3246 → 2544 ns per collision, median of 4 interleaved runs (README, scaling).
+//!
+//! The advice changes where memory lives, never what it holds: nothing here can change a
+//! trajectory. Arrays below 2 MiB are left alone (they cannot hold a huge page), and so is
+//! every array on other systems or where the kernel refuses the advice.
+
+/// Size of a huge page (x86-64 and most aarch64 kernels).
+const HUGE_PAGE: usize = 2 << 20;
+
+/// An empty vector with room for `n` items, its memory advised for huge pages before
+/// anything is written to it (the first write of each 2 MiB then faults in one huge page).
+pub fn with_capacity<T>(n: usize) -> Vec<T> {
+    let v = Vec::with_capacity(n);
+    advise(&v);
+    v
+}
+
+/// `n` copies of `value` in memory advised for huge pages.
+pub fn filled<T: Clone>(value: T, n: usize) -> Vec<T> {
+    let mut v = with_capacity(n);
+    v.resize(n, value);
+    v
+}
+
+/// A copy of `items` in memory advised for huge pages.
+pub fn copied<T: Copy>(items: &[T]) -> Vec<T> {
+    let mut v = with_capacity(items.len());
+    v.extend_from_slice(items);
+    v
+}
+
+/// Advises the whole 4 KiB pages of `v`'s allocation for huge pages (`madvise` takes a
+/// page-aligned start); the kernel uses them for the 2 MiB-aligned parts. Failure is
+/// ignored: it is advice.
+#[cfg(target_os = "linux")]
+fn advise<T>(v: &Vec<T>) {
+    use std::ffi::{c_int, c_void};
+    unsafe extern "C" {
+        fn madvise(addr: *mut c_void, len: usize, advice: c_int) -> c_int;
+    }
+    const MADV_HUGEPAGE: c_int = 14;
+    const PAGE: usize = 4096;
+    let bytes = v.capacity() * std::mem::size_of::<T>();
+    if bytes < HUGE_PAGE {
+        return;
+    }
+    let start = (v.as_ptr() as usize).next_multiple_of(PAGE);
+    let end = (v.as_ptr() as usize + bytes) / PAGE * PAGE;
+    // SAFETY: [start, end) lies inside `v`'s allocation, which stays mapped while the call
+    // runs; MADV_HUGEPAGE changes neither the contents nor the validity of the mapping.
+    unsafe {
+        madvise(start as *mut c_void, end - start, MADV_HUGEPAGE);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise<T>(_v: &Vec<T>) {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn advised_vectors_hold_what_plain_ones_do() {
+        for n in [0, 1, 1000, 3 << 20] {
+            assert_eq!(filled(7u32, n), vec![7u32; n]);
+            let items: Vec<u64> = (0..n as u64).collect();
+            assert_eq!(copied(&items), items);
+        }
+    }
+}
