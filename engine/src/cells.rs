@@ -213,6 +213,7 @@ impl Cells {
     fn take_block(&mut self) -> u32 {
         self.free.pop().unwrap_or_else(|| {
             let b = self.pool.len() / self.cap;
+            hugepages::reserve(&mut self.pool, self.cap);
             self.pool.resize(self.pool.len() + self.cap, NONE);
             b as u32
         })
@@ -222,7 +223,9 @@ impl Cells {
     /// cells' blocks only.
     fn grow_capacity(&mut self) {
         let cap = 2 * self.cap;
-        let mut pool = vec![NONE; cap];
+        let occupied = self.count.iter().filter(|&&k| k > 0).count();
+        let mut pool = hugepages::with_capacity((occupied + 1) * cap);
+        pool.resize(cap, NONE);
         for c in 0..self.block.len() {
             if self.count[c] > 0 {
                 let members = self.members(c);

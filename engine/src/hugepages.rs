@@ -6,8 +6,9 @@
 //! the TLB and walks the page tables. 2 MiB pages cover the arrays with a few hundred TLB
 //! entries. Where the kernel's THP mode is `madvise` (the usual default, and this machine's)
 //! only memory advised with `MADV_HUGEPAGE` gets them, so the arrays are advised when
-//! allocated, before they are first touched. Measured at N = 10⁶ (periodic box, η = 0.5):
-//! 3246 → 2544 ns per collision, median of 4 interleaved runs (README, scaling).
+//! allocated, before they are first touched. Measured at N = 10⁶ (periodic box, η = 0.5),
+//! about 15% fewer ns per collision, from 0 to 30% run to run on this shared machine
+//! (docs/bench/cache.md).
 //!
 //! The advice changes where memory lives, never what it holds: nothing here can change a
 //! trajectory. Arrays below 2 MiB are left alone (they cannot hold a huge page), and so is
@@ -36,6 +37,17 @@ pub fn copied<T: Copy>(items: &[T]) -> Vec<T> {
     let mut v = with_capacity(items.len());
     v.extend_from_slice(items);
     v
+}
+
+/// Makes room in `v` for `additional` more items as `Vec::reserve` would (at least doubling),
+/// moving it to memory advised for huge pages when it has to move.
+pub fn reserve<T: Copy>(v: &mut Vec<T>, additional: usize) {
+    let needed = v.len() + additional;
+    if needed > v.capacity() {
+        let mut moved = with_capacity(needed.max(2 * v.capacity()));
+        moved.extend_from_slice(v);
+        *v = moved;
+    }
 }
 
 /// Advises the whole 4 KiB pages of `v`'s allocation for huge pages (`madvise` takes a
@@ -75,6 +87,9 @@ mod tests {
             assert_eq!(filled(7u32, n), vec![7u32; n]);
             let items: Vec<u64> = (0..n as u64).collect();
             assert_eq!(copied(&items), items);
+            let mut grown = items.clone();
+            reserve(&mut grown, n + 1);
+            assert!(grown.capacity() > 2 * n && grown == items);
         }
     }
 }
