@@ -55,11 +55,6 @@ pub fn reserve<T: Copy>(v: &mut Vec<T>, additional: usize) {
 /// ignored: it is advice.
 #[cfg(target_os = "linux")]
 fn advise<T>(v: &Vec<T>) {
-    use std::ffi::{c_int, c_void};
-    unsafe extern "C" {
-        fn madvise(addr: *mut c_void, len: usize, advice: c_int) -> c_int;
-    }
-    const MADV_HUGEPAGE: c_int = 14;
     const PAGE: usize = 4096;
     let bytes = v.capacity() * std::mem::size_of::<T>();
     if bytes < HUGE_PAGE {
@@ -70,7 +65,7 @@ fn advise<T>(v: &Vec<T>) {
     // SAFETY: [start, end) lies inside `v`'s allocation, which stays mapped while the call
     // runs; MADV_HUGEPAGE changes neither the contents nor the validity of the mapping.
     unsafe {
-        madvise(start as *mut c_void, end - start, MADV_HUGEPAGE);
+        libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
     }
 }
 
