@@ -18,16 +18,7 @@ fn main() {
     };
     let n = arg(0, 1000.0) as usize;
     let (warmup, duration) = (arg(1, 1.0), arg(2, 1.0));
-    let mut spec = RunSpec::default();
-    spec.system.n_total = n;
-    spec.system.n_b = 0;
-    spec.system.alpha_a = 1.0;
-    spec.system.alpha_b = 1.0;
-    spec.system.gravity = 0.0;
-    // L² = N π/4 / η with η = 0.5.
-    let side = (n as f64 * std::f64::consts::FRAC_PI_4 / 0.5).sqrt();
-    spec.system.width = side;
-    spec.system.height = Some(side);
+    let spec = RunSpec::periodic_box(n, 0.5, 1.0);
     let start = Instant::now();
     let mut sim = Simulation::new(&spec).expect("a valid box");
     let built = start.elapsed().as_secs_f64();

@@ -334,6 +334,22 @@ impl Default for SnapshotSpec {
 pub struct CollisionsSpec {}
 
 impl RunSpec {
+    /// One species of N disks with restitution `alpha` in a square periodic box without
+    /// gravity at packing fraction `eta`: side L with L² = N π σ²/(4 η) (σ = 1). The
+    /// benchmark's, the stress suite's and the validation tests' box.
+    pub fn periodic_box(n: usize, eta: f64, alpha: f64) -> RunSpec {
+        let mut s = RunSpec::default();
+        s.system.n_total = n;
+        s.system.n_b = 0;
+        s.system.alpha_a = alpha;
+        s.system.alpha_b = alpha;
+        s.system.gravity = 0.0;
+        let side = (n as f64 * std::f64::consts::FRAC_PI_4 / eta).sqrt();
+        s.system.width = side;
+        s.system.height = Some(side);
+        s
+    }
+
     /// Parses a TOML run spec. Unknown keys and wrong types are errors naming the key.
     pub fn from_toml_str(text: &str) -> Result<RunSpec, SpecError> {
         let value: toml::Value = toml::from_str(text).map_err(|e| toml_error(text, &e))?;

@@ -9,7 +9,7 @@
 //! and the onset of the clustering instability, which the theory leaves out.
 
 mod common;
-use engine::Simulation;
+use engine::{RunSpec, Simulation};
 
 /// Sonine coefficient of the homogeneous cooling state in d = 2.
 fn a2(alpha: f64) -> f64 {
@@ -29,11 +29,8 @@ fn free_cooling_follows_haffs_law() {
     let times = [0.25 * t0, 0.5 * t0, t0, 2.0 * t0];
     let mut ratios = vec![Vec::new(); times.len()];
     for seed in 0..replicas {
-        let spec = common::spec(&format!(
-            "[system]\nn_total = {n}\nn_b = 0\nalpha_a = {alpha}\nalpha_b = {alpha}\n\
-             gravity = 0.0\nwidth = {side}\nheight = {side}\n[run]\nseed = {}\n",
-            100 + seed
-        ));
+        let mut spec = RunSpec::periodic_box(n, eta, alpha);
+        spec.run.seed = 100 + seed;
         let mut sim = Simulation::new(&spec).unwrap();
         for (k, &t) in times.iter().enumerate() {
             sim.advance_to(t).unwrap();

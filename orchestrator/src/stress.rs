@@ -66,14 +66,6 @@ fn bed(system: &str, floor: &str) -> RunSpec {
     spec(&format!("[system]\n{system}\n{floor}"))
 }
 
-fn periodic(n: usize, eta: f64, alpha: f64) -> RunSpec {
-    let side = (n as f64 * std::f64::consts::FRAC_PI_4 / eta).sqrt();
-    spec(&format!(
-        "[system]\nn_total = {n}\nn_b = 0\nalpha_a = {alpha}\nalpha_b = {alpha}\ngravity = 0.0\n\
-         width = {side}\nheight = {side}\n"
-    ))
-}
-
 /// The matrix; `quick` shortens every case.
 pub fn cases(quick: bool) -> Vec<Case> {
     let t = |full: f64| if quick { full / 10.0 } else { full };
@@ -118,13 +110,13 @@ pub fn cases(quick: bool) -> Vec<Case> {
         ),
         case(
             "elastic periodic, eta = 0.8",
-            periodic(1024, 0.8, 1.0),
+            RunSpec::periodic_box(1024, 0.8, 1.0),
             200.0,
             true,
         ),
         case(
             "inelastic periodic, eta = 0.8, alpha = 0.9",
-            periodic(1024, 0.8, 0.9),
+            RunSpec::periodic_box(1024, 0.8, 0.9),
             200.0,
             false,
         ),

@@ -10,11 +10,9 @@ pub fn spec(text: &str) -> RunSpec {
 
 /// Elastic disks in a periodic square box without gravity at packing fraction `eta`.
 pub fn periodic_box(n: usize, eta: f64, seed: u64) -> RunSpec {
-    let side = (n as f64 * std::f64::consts::FRAC_PI_4 / eta).sqrt();
-    spec(&format!(
-        "[system]\nn_total = {n}\nn_b = 0\nalpha_a = 1.0\nalpha_b = 1.0\ngravity = 0.0\n\
-         width = {side}\nheight = {side}\n[run]\nseed = {seed}\n"
-    ))
+    let mut s = RunSpec::periodic_box(n, eta, 1.0);
+    s.run.seed = seed;
+    s
 }
 
 /// Liu's closed-form equation of state for the hard-disk fluid (PHYSICS.md §3):

@@ -102,17 +102,7 @@ pub fn fig1a() -> RunSpec {
 
 /// Elastic disks (one species, no gravity) in a square periodic box at area fraction `eta`.
 pub fn elastic_box(n: usize, eta: f64) -> RunSpec {
-    let mut s = RunSpec::default();
-    s.system.n_total = n;
-    s.system.n_b = 0;
-    s.system.alpha_a = 1.0;
-    s.system.alpha_b = 1.0;
-    s.system.gravity = 0.0;
-    // L² = N π/4 / η.
-    let side = (n as f64 * std::f64::consts::FRAC_PI_4 / eta).sqrt();
-    s.system.width = side;
-    s.system.height = Some(side);
-    s
+    RunSpec::periodic_box(n, eta, 1.0)
 }
 
 /// The Fig. 1a bed made wider: N disks, the same depth (N/L_x = 680/50 disks per unit
