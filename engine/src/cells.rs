@@ -2,13 +2,15 @@
 //! wrap (periodic box). Cells are at least one diameter on a side, so two touching disks
 //! are always in the same or adjacent cells.
 //!
-//! Each occupied cell keeps its disks in a small fixed block of slots (newest first), so the
-//! 3×3 block around a disk is gathered by nine fixed-size copies and one running count,
-//! with no branch per disk or per cell: the event loop's costliest mispredictions were the
-//! ends of per-cell linked lists. Blocks come from a pool and return to it when their cell
-//! empties, so the many empty cells of an open box's upper rows cost a few bytes each. A
-//! block that fills up doubles every block (rare, and only ever growing). Checkpoints
-//! store the linked-list form of earlier versions.
+//! Each cell keeps its disks (newest first) in its own fixed run of `cap` slots of one flat
+//! array, its count in another, so the 3×3 block around a disk is gathered by nine
+//! fixed-size copies and one running count, with no branch per disk or per cell (the event
+//! loop's costliest mispredictions were the ends of per-cell linked lists) and no
+//! indirection: a row of three neighbouring cells is 48 contiguous bytes of slots and 6 of
+//! counts. (Until this layout the slots were blocks taken from a pool by occupied cells
+//! only, a dependent load more per cell: 15% slower at N = 10⁶, docs/bench/cache.md.) A
+//! cell that fills up doubles every cell's slots (rare, and only ever growing).
+//! Checkpoints store the linked-list form of earlier versions.
 
 use crate::hugepages;
 use serde::{Deserialize, Serialize};
@@ -34,23 +36,15 @@ pub struct Cells {
     /// Box width, and height of a periodic box (the exact upper walls of the last cells).
     pub width: f64,
     pub height: f64,
-    /// Slots per block, a multiple of `CHUNK`.
+    /// Slots per cell, a multiple of `CHUNK`.
     cap: usize,
-    /// The block of each cell (row-major, `row * nx + col`): an index into `pool`, 0 (a
-    /// block never handed out) for an empty cell.
-    block: Vec<u32>,
-    /// Blocks of `cap` slots holding their cell's disks newest first (the order of the
-    /// former linked lists); slots past the cell's count are unused.
-    pool: Vec<u32>,
-    /// Blocks given back by cells that emptied.
-    free: Vec<u32>,
+    /// `cap` slots per cell (row-major, `row * nx + col`) holding the cell's disks newest
+    /// first (the order of the former linked lists); slots past the cell's count are unused.
+    slots: Vec<u32>,
     /// Number of disks in each cell.
     count: Vec<u16>,
-    /// The cell of each disk.
-    cell: Vec<u32>,
-    /// (column, row) of each disk's cell: `cell` split once when the disk moves, so the
-    /// event loop never divides by `nx` (a division is tens of cycles on the critical path
-    /// of every prediction).
+    /// (column, row) of each disk's cell, so the event loop never divides by `nx` (a
+    /// division is tens of cycles on the critical path of every prediction).
     coords: Vec<[u32; 2]>,
 }
 
@@ -74,7 +68,13 @@ struct CellLists {
 
 impl From<Cells> for CellLists {
     fn from(c: Cells) -> CellLists {
-        let n = c.cell.len();
+        let n = c.coords.len();
+        let cell = (0..n)
+            .map(|i| match c.coords[i] {
+                [NONE, _] => NONE,
+                [col, row] => (row as usize * c.nx + col as usize) as u32,
+            })
+            .collect();
         let (mut head, mut next, mut prev) =
             (vec![NONE; c.nx * c.nz], vec![NONE; n], vec![NONE; n]);
         for (k, h) in head.iter_mut().enumerate() {
@@ -98,7 +98,7 @@ impl From<Cells> for CellLists {
             head,
             next,
             prev,
-            cell: c.cell,
+            cell,
         }
     }
 }
@@ -115,11 +115,8 @@ impl From<CellLists> for Cells {
             width: l.width,
             height: l.height,
             cap: CHUNK,
-            block: hugepages::filled(0, l.nx * l.nz),
-            pool: vec![NONE; CHUNK],
-            free: vec![],
+            slots: hugepages::filled(NONE, l.nx * l.nz * CHUNK),
             count: hugepages::filled(0, l.nx * l.nz),
-            cell: hugepages::filled(NONE, n),
             coords: hugepages::filled([NONE; 2], n),
         };
         // Inserting each list from its tail puts its head first again.
@@ -159,11 +156,8 @@ impl Cells {
             width,
             height: height.unwrap_or(f64::INFINITY),
             cap: CHUNK,
-            block: hugepages::filled(0, nx * nz),
-            pool: vec![NONE; CHUNK],
-            free: vec![],
+            slots: hugepages::filled(NONE, nx * nz * CHUNK),
             count: hugepages::filled(0, nx * nz),
-            cell: hugepages::filled(NONE, n),
             coords: hugepages::filled([NONE; 2], n),
         }
     }
@@ -184,8 +178,11 @@ impl Cells {
     pub fn grow_to(&mut self, row: usize) {
         if row >= self.nz {
             let new_nz = (row + 1).max(self.nz + self.nz / 2);
-            self.block.resize(new_nz * self.nx, 0);
-            self.count.resize(new_nz * self.nx, 0);
+            let added = (new_nz - self.nz) * self.nx;
+            hugepages::reserve(&mut self.slots, added * self.cap);
+            self.slots.resize(self.slots.len() + added * self.cap, NONE);
+            hugepages::reserve(&mut self.count, added);
+            self.count.resize(self.count.len() + added, 0);
             self.nz = new_nz;
         }
     }
@@ -205,38 +202,17 @@ impl Cells {
     /// The disks of flat cell `c`, newest first.
     #[inline]
     fn members(&self, c: usize) -> &[u32] {
-        let base = self.block[c] as usize * self.cap;
-        &self.pool[base..base + self.count[c] as usize]
+        &self.slots[c * self.cap..c * self.cap + self.count[c] as usize]
     }
 
-    /// A block for a cell that was empty: a freed one, or a new one at the pool's end.
-    fn take_block(&mut self) -> u32 {
-        self.free.pop().unwrap_or_else(|| {
-            let b = self.pool.len() / self.cap;
-            hugepages::reserve(&mut self.pool, self.cap);
-            self.pool.resize(self.pool.len() + self.cap, NONE);
-            b as u32
-        })
-    }
-
-    /// Doubles every block's slots (a cell was full): the pool is rebuilt with the occupied
-    /// cells' blocks only.
+    /// Doubles every cell's slots (a cell was full), keeping each cell's members.
     fn grow_capacity(&mut self) {
         let cap = 2 * self.cap;
-        let occupied = self.count.iter().filter(|&&k| k > 0).count();
-        let mut pool = hugepages::with_capacity((occupied + 1) * cap);
-        pool.resize(cap, NONE);
-        for c in 0..self.block.len() {
-            if self.count[c] > 0 {
-                let members = self.members(c);
-                let b = pool.len() / cap;
-                pool.extend_from_slice(members);
-                pool.resize((b + 1) * cap, NONE);
-                self.block[c] = b as u32;
-            }
+        let mut slots = hugepages::filled(NONE, self.count.len() * cap);
+        for c in 0..self.count.len() {
+            slots[c * cap..][..self.count[c] as usize].copy_from_slice(self.members(c));
         }
-        self.pool = pool;
-        self.free.clear();
+        self.slots = slots;
         self.cap = cap;
     }
 
@@ -245,36 +221,28 @@ impl Cells {
         self.grow_to(row);
         let c = self.index(col, row);
         let n = self.count[c] as usize;
-        if n == 0 {
-            self.block[c] = self.take_block();
-        } else if n == self.cap {
+        if n == self.cap {
             self.grow_capacity();
         }
-        let base = self.block[c] as usize * self.cap;
-        self.pool.copy_within(base..base + n, base + 1);
-        self.pool[base] = i as u32;
+        let base = c * self.cap;
+        self.slots.copy_within(base..base + n, base + 1);
+        self.slots[base] = i as u32;
         self.count[c] += 1;
-        self.cell[i] = c as u32;
         self.coords[i] = [col as u32, row as u32];
     }
 
     /// Takes disk i out of its cell, keeping the order of the others.
     pub fn remove(&mut self, i: usize) {
-        let c = self.cell[i] as usize;
-        let base = self.block[c] as usize * self.cap;
-        let n = self.count[c] as usize;
-        let k = self.pool[base..base + n]
+        let (col, row) = self.cell_of(i);
+        let c = self.index(col, row);
+        let (base, n) = (c * self.cap, self.count[c] as usize);
+        let k = self.slots[base..base + n]
             .iter()
             .position(|&j| j as usize == i)
             .expect("a disk is in the cell it is filed under");
-        self.pool.copy_within(base + k + 1..base + n, base + k);
-        self.pool[base + n - 1] = NONE;
+        self.slots.copy_within(base + k + 1..base + n, base + k);
+        self.slots[base + n - 1] = NONE;
         self.count[c] -= 1;
-        if n == 1 {
-            self.free.push(self.block[c]);
-            self.block[c] = 0;
-        }
-        self.cell[i] = NONE;
         self.coords[i] = [NONE; 2];
     }
 
@@ -319,8 +287,9 @@ impl Cells {
     /// Writes every disk in the 3×3 block of cells around (col, row), including the
     /// centre cell, into `buf` and returns them: rows from below, columns from the left,
     /// each cell newest first (the order decides which of two exactly simultaneous
-    /// contacts is taken). Each cell's whole block of slots is copied (an empty cell's, block 0, too) and the count
-    /// advanced by its occupancy, so nothing branches on how many disks a cell holds.
+    /// contacts is taken). Each cell's whole record of slots is copied (an empty cell's
+    /// too) and the count advanced by its occupancy, so nothing branches on how many disks
+    /// a cell holds.
     #[inline]
     pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
         let cap = self.cap;
@@ -331,10 +300,10 @@ impl Cells {
         let mut n = 0;
         for &c in &block[..cells] {
             // ≤ 8·cap disks before the last cell: the copy always fits.
-            let base = self.block[c] as usize * cap;
+            let base = c * cap;
             for k in (0..cap).step_by(CHUNK) {
                 let from = base + k;
-                buf[n + k..n + k + CHUNK].copy_from_slice(&self.pool[from..from + CHUNK]);
+                buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
             }
             n += self.count[c] as usize;
         }
@@ -382,12 +351,7 @@ impl Cells {
 
     /// Bytes allocated for the lists.
     pub fn memory_bytes(&self) -> usize {
-        4 * (self.block.capacity()
-            + self.pool.capacity()
-            + self.free.capacity()
-            + self.cell.capacity()
-            + 2 * self.coords.capacity())
-            + 2 * self.count.capacity()
+        4 * (self.slots.capacity() + 2 * self.coords.capacity()) + 2 * self.count.capacity()
     }
 }
 
