@@ -409,5 +409,13 @@ mod tests {
         assert_eq!(order(&back), expected);
         assert_eq!(back.cell_of(7), (3, 0));
         assert_eq!(back.cell_of(4), (NONE as usize, NONE as usize));
+        // Rows grown after the slots doubled get the doubled slots too.
+        let mut cells = back;
+        cells.move_to(0, 4, 20);
+        cells.insert(4, 4, 21);
+        let mut seen = vec![];
+        cells.for_neighbours(4, 20, |j| seen.push(j));
+        assert_eq!(seen, vec![0, 4]);
+        assert_eq!(order(&cells), expected[..expected.len() - 1]);
     }
 }
