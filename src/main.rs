@@ -166,10 +166,13 @@ enum Command {
     ///
     /// In order: the Fig. 1a bed; the same through the run driver with no, some and every
     /// observable; elastic disks at area fraction 0.40; the scaling with N (periodic boxes,
-    /// wide beds); run time against error for Fig. 1b ("accuracy"); `study status` on 100 000
-    /// runs ("status"). `--only paper` instead runs studies/paper.toml into a scratch database
-    /// and reports its wall time and core-hours (about 20 minutes on 2 cores). Compare ratios
-    /// from one invocation: the machine may be shared.
+    /// wide beds); run time against error for Fig. 1b ("accuracy"); where LAMMPS is installed
+    /// (`lmp` on PATH, or $STUDY_LAMMPS), the Fig. 1a bed on a sine floor in LAMMPS's
+    /// soft-sphere model against this engine: simulated time per wall second and how far the
+    /// profiles differ ("lammps", about 4 minutes; skipped with a note otherwise); `study
+    /// status` on 100 000 runs ("status"). `--only paper` instead runs studies/paper.toml into
+    /// a scratch database and reports its wall time and core-hours (about 20 minutes on 2
+    /// cores). Compare ratios from one invocation: the machine may be shared.
     Bench {
         /// Shorter runs (a smoke check, not a measurement).
         #[arg(long)]
@@ -177,7 +180,7 @@ enum Command {
         /// Also write the table as CSV to this file.
         #[arg(long)]
         csv: Option<PathBuf>,
-        /// Only the cases whose name contains this text ("accuracy", "status", "paper").
+        /// Only the cases whose name contains this text ("accuracy", "lammps", "status", "paper").
         #[arg(long, value_name = "TEXT")]
         only: Option<String>,
     },

@@ -12,6 +12,7 @@
 //! and [`paper`], what the whole paper costs (run only with `--only paper`).
 
 pub mod accuracy;
+pub mod lammps;
 pub mod paper;
 
 use crate::error::Failure;
@@ -462,6 +463,9 @@ pub fn main(
         if let Some(path) = csv_path {
             write(&path.with_extension("accuracy.csv"), accuracy::csv(&acc))?;
         }
+    }
+    if wanted("lammps") {
+        lammps::main(quick, csv_path)?;
     }
     if only == Some("paper") {
         let dir = std::env::temp_dir().join(format!("study-bench-paper-{}", std::process::id()));
