@@ -39,11 +39,12 @@
 //! the normalised density profiles p_s(z) = n_s(z) L_x/N_s (∫p dz = 1) through their L1
 //! distance ∫|p − p'| dz (0 when equal, 2 when disjoint) beside the distance that the two
 //! codes' error bars alone would give if the profiles were equal, and the largest
-//! difference in units of the combined error. LAMMPS's errors come from block means (the
-//! largest standard error over successive pairings of the blocks that leave at least 8).
+//! difference in units of the combined error. LAMMPS's errors come from its averages'
+//! time series by the engine's blocking analysis.
 
 use crate::error::Failure;
 use engine::spec::{ProfilesSpec, Waveform};
+use engine::stats::{BlockSeries, DEFAULT_MAX_BLOCKS};
 use engine::{NoHooks, Results, Run, RunSpec, Simulation};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -523,30 +524,17 @@ pub fn parse_time_series(text: &str) -> Result<Vec<(u64, Vec<f64>)>, String> {
         .collect()
 }
 
-/// Mean and standard error of block means: the largest error over the blocking levels
-/// (successive pairing) that keep at least 8 blocks, or the plain one with fewer blocks
-/// (0 with one block).
+/// Mean and standard error of a time series of LAMMPS's averages, by the engine's own
+/// blocking analysis ([`BlockSeries`]: Flyvbjerg–Petersen, the level chosen as for every
+/// error bar of the engine's). NaN for fewer than two values.
 pub fn block_mean(x: &[f64]) -> (f64, f64) {
-    let n = x.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
+    let mut series = BlockSeries::new(1, DEFAULT_MAX_BLOCKS);
+    for &v in x {
+        series.push(&[v]);
     }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let se = |v: &[f64]| {
-        let m = v.len() as f64;
-        if v.len() < 2 {
-            return 0.0;
-        }
-        let mu = v.iter().sum::<f64>() / m;
-        (v.iter().map(|a| (a - mu).powi(2)).sum::<f64>() / (m * (m - 1.0))).sqrt()
-    };
-    let mut level: Vec<f64> = x.to_vec();
-    let mut err = se(&level);
-    while level.len() >= 16 {
-        level = level.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
-        err = err.max(se(&level));
-    }
-    (mean, err)
+    series
+        .estimate(0)
+        .map_or((f64::NAN, f64::NAN), |e| (e.mean, e.error))
 }
 
 /// A normalised density profile p(z) = n(z) L_x/N (∫p dz = 1) with errors, bins of
@@ -1195,5 +1183,6 @@ mod tests {
         assert!((d.max_z - 0.1 / (0.01 * 2f64.sqrt())).abs() < 1e-9);
         let (m, e) = block_mean(&[1.0, 3.0]);
         assert_eq!((m, e), (2.0, 1.0));
+        assert!(block_mean(&[1.0]).0.is_nan());
     }
 }

@@ -8,8 +8,10 @@
 //! a fixed number of pair collisions. Compare ratios from one invocation: the machines here
 //! are shared and noisy.
 //!
-//! Beside the engine's speed: [`accuracy`], run time against statistical error for Fig. 1b,
-//! and [`paper`], what the whole paper costs (run only with `--only paper`).
+//! Beside the engine's speed: [`accuracy`], run time against statistical error for Fig. 1b;
+//! [`lammps`], the Fig. 1a bed in LAMMPS's soft-sphere model against this engine (where
+//! LAMMPS is installed); and [`paper`], what the whole paper costs (run only with
+//! `--only paper`).
 
 pub mod accuracy;
 pub mod lammps;
@@ -408,7 +410,8 @@ fn progress(rows: &[Row]) {
 
 /// `study bench`: every case whose name contains `only` (all when `None`), the table on
 /// stdout (and as CSV to `csv`), progress on stderr; then run time against error
-/// ("accuracy", CSV beside as `*.accuracy.csv`), `study status` timed ("status"), and, only
+/// ("accuracy", CSV beside as `*.accuracy.csv`), LAMMPS against the engine ("lammps", skipped
+/// with a note where LAMMPS is not installed), `study status` timed ("status"), and, only
 /// with `only = "paper"`, the whole paper.
 pub fn main(
     quick: bool,
