@@ -8,7 +8,8 @@
 //! loop's costliest mispredictions were the ends of per-cell linked lists) and no
 //! indirection: a row of three neighbouring cells is 48 contiguous bytes of slots and 6 of
 //! counts. (Until this layout the slots were blocks taken from a pool by occupied cells
-//! only, a dependent load more per cell: 15% slower at N = 10⁶, docs/bench/cache.md.) A
+//! only, a dependent load more per cell: 3534 against 2972 ns per collision at N = 10⁶,
+//! docs/bench/cache.md.) A
 //! cell that fills up doubles every cell's slots (rare, and only ever growing).
 //! Checkpoints store the linked-list form of earlier versions.
 
@@ -287,9 +288,9 @@ impl Cells {
     /// Writes every disk in the 3×3 block of cells around (col, row), including the
     /// centre cell, into `buf` and returns them: rows from below, columns from the left,
     /// each cell newest first (the order decides which of two exactly simultaneous
-    /// contacts is taken). Each cell's whole record of slots is copied (an empty cell's
-    /// too) and the count advanced by its occupancy, so nothing branches on how many disks
-    /// a cell holds.
+    /// contacts is taken). Each cell's whole run of slots is copied (an empty cell's too)
+    /// and the count advanced by its occupancy, so nothing branches on how many disks a
+    /// cell holds.
     #[inline]
     pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
         let cap = self.cap;
