@@ -8,8 +8,7 @@
 //! loop's costliest mispredictions were the ends of per-cell linked lists) and no
 //! indirection: a row of three neighbouring cells is 48 contiguous bytes of slots and 6 of
 //! counts. (Until this layout the slots were blocks taken from a pool by occupied cells
-//! only, a dependent load more per cell: 3534 against 2972 ns per collision at N = 10⁶,
-//! docs/bench/cache.md.) A
+//! only, a dependent load more per cell: 6.5% slower at N = 10⁶, docs/bench/cache.md.) A
 //! cell that fills up doubles every cell's slots (rare, and only ever growing).
 //! Checkpoints store the linked-list form of earlier versions.
 
