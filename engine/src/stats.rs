@@ -602,7 +602,11 @@ impl BlockSeries {
                 got: sample.len(),
             });
         }
-        if let Some((component, &value)) = sample.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        // One pass that vectorises (no early exit), the search only on the error path.
+        if sample.iter().fold(false, |bad, v| bad | !v.is_finite())
+            && let Some((component, &value)) =
+                sample.iter().enumerate().find(|(_, v)| !v.is_finite())
+        {
             return Err(StatsError::NonFinite { component, value });
         }
         // Pairwise summation with a binary counter: the new sample is added to
@@ -629,19 +633,24 @@ impl BlockSeries {
                 }
                 self.silent.0[ch] = false;
             }
-            for (c, &x) in cols.clone().zip(chunk) {
-                let mut carry = x;
-                if carries > 0 {
-                    for level in self.partials[c..].iter_mut().step_by(dim).take(carries) {
-                        carry += *level;
-                        *level = 0.0;
-                    }
+            // Level by level over the chunk, so the loops vectorise; each component still
+            // adds its levels in the same order, x + level 0 + level 1 + …, bit for bit.
+            let mut carry = [0.0; CHUNK];
+            let carry = &mut carry[..chunk.len()];
+            carry.copy_from_slice(chunk);
+            for level in 0..carries {
+                let row = level * dim;
+                let stored = &mut self.partials[row + cols.start..row + cols.end];
+                for (c, p) in carry.iter_mut().zip(stored) {
+                    *c += *p;
+                    *p = 0.0;
                 }
-                if complete {
-                    self.block_sums.push(carry);
-                } else {
-                    self.partials[carries * dim + c] = carry;
-                }
+            }
+            if complete {
+                self.block_sums.extend_from_slice(carry);
+            } else {
+                let row = carries * dim;
+                self.partials[row + cols.start..row + cols.end].copy_from_slice(carry);
             }
             for ((&x, mean), m2) in chunk
                 .iter()
@@ -668,22 +677,24 @@ impl BlockSeries {
         let n_block = self.block_size as f64;
         let n_before = self.n_complete_samples() as f64;
         let n_after = n_before + n_block;
-        for (((mean, m2), &block_mean), &block_m2) in self
-            .complete_mean
-            .iter_mut()
-            .zip(&mut self.complete_m2)
-            .zip(&self.current_mean)
-            .zip(&self.current_m2)
-        {
-            // Chan, Golub & LeVeque: combine (n_a, mean_a, M2_a) with (n_b, mean_b, M2_b).
-            let delta = block_mean - *mean;
-            *mean += delta * (n_block / n_after);
-            *m2 += block_m2 + delta * delta * (n_before * n_block / n_after);
+        // Silent chunks hold +0.0 in all four arrays and would stay so: skipped.
+        for ch in (0..self.silent.0.len()).filter(|&ch| !self.silent.0[ch]) {
+            let cols = ch * CHUNK..((ch + 1) * CHUNK).min(self.dim);
+            for (((mean, m2), block_mean), block_m2) in self.complete_mean[cols.clone()]
+                .iter_mut()
+                .zip(&mut self.complete_m2[cols.clone()])
+                .zip(&mut self.current_mean[cols.clone()])
+                .zip(&mut self.current_m2[cols])
+            {
+                // Chan, Golub & LeVeque: combine (n_a, mean_a, M2_a) with (n_b, mean_b, M2_b).
+                let delta = *block_mean - *mean;
+                *mean += delta * (n_block / n_after);
+                *m2 += *block_m2 + delta * delta * (n_before * n_block / n_after);
+                (*block_mean, *block_m2) = (0.0, 0.0);
+            }
         }
         self.n_blocks += 1;
         self.current_len = 0;
-        self.current_mean.fill(0.0);
-        self.current_m2.fill(0.0);
         if self.n_blocks == self.max_blocks {
             self.merge_pairs();
         }

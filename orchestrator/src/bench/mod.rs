@@ -157,6 +157,9 @@ pub fn cases(quick: bool) -> Vec<Case> {
     out
 }
 
+/// Runs of each observing case (interleaved); the table keeps each case's median.
+pub const OBSERVING_REPEATS: usize = 5;
+
 /// What observing costs: the Fig. 1a run (warm-up 200, then `measure` time units) with no
 /// observables, with profiles only, and with every observable, timed through the whole
 /// driver (sampling every time unit, results at the end).
@@ -360,7 +363,8 @@ pub fn summary(rows: &[Row]) -> String {
         for name in ["fig1a, profiles only", "fig1a, every observable"] {
             if let Some(r) = find(name) {
                 out.push_str(&format!(
-                    "observing cost, {name}: {:.2}x the run without observables\n",
+                    "observing cost, {name}: {:.2}x the run without observables \
+                     (median runs of {OBSERVING_REPEATS}, interleaved)\n",
                     r.wall_s / none.wall_s
                 ));
             }
@@ -430,12 +434,29 @@ pub fn main(
         rows.push(run_case(&case)?);
         progress(&rows);
     }
-    for (name, spec) in observing_cases(quick) {
-        if wanted(name) {
-            eprint!("running {name} ...");
-            rows.push(run_observed(name, &spec)?);
-            progress(&rows);
+    // Each observing case is ~1 s of wall time, where this shared machine's noise is ±10%:
+    // the cases are run interleaved, OBSERVING_REPEATS times, and each keeps its median run.
+    let observing: Vec<_> = observing_cases(quick)
+        .into_iter()
+        .filter(|(name, _)| wanted(name))
+        .collect();
+    let repeats = if quick { 1 } else { OBSERVING_REPEATS };
+    let mut runs: Vec<Vec<Row>> = vec![Vec::new(); observing.len()];
+    for round in 1..=repeats {
+        for ((name, spec), done) in observing.iter().zip(&mut runs) {
+            eprint!("running {name} ({round} of {repeats}) ...");
+            done.push(run_observed(name, spec)?);
+            progress(done);
         }
+    }
+    for mut done in runs {
+        // Peak memory from the first round, where each case follows a smaller one (a later
+        // round's peak can be the previous case's memory, not yet returned to the system).
+        let peak = done.first().and_then(|r| r.peak_rss_mib);
+        done.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+        let mut median = done.swap_remove(done.len() / 2);
+        median.peak_rss_mib = peak;
+        rows.push(median);
     }
     for case in engine_cases {
         if wanted(&case.name) {
