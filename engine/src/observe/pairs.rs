@@ -302,7 +302,9 @@ impl PairObserver {
         if x < -0.5 {
             return 0.0;
         }
-        let k = x.floor().max(0.0) as usize;
+        // ⌊x⌋ clamped at 0, as a cast (`floor` is a libm call on baseline x86-64, and this
+        // runs ~10⁷ times in the report's integrals).
+        let k = if x > 0.0 { x as usize } else { 0 };
         if k + 1 >= p.n_bins {
             return if k < p.n_bins {
                 p.density(means, k, species)
