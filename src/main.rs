@@ -165,7 +165,7 @@ enum Command {
     /// Measure the engine's speed: collisions and events per second per case.
     ///
     /// In order: the Fig. 1a bed; the same through the run driver with no, some and every
-    /// observable; elastic disks at area fraction 0.40; the scaling with N (periodic boxes,
+    /// observable (5 interleaved runs each, the median kept); elastic disks at area fraction 0.40; the scaling with N (periodic boxes,
     /// wide beds); run time against error for Fig. 1b ("accuracy"); where LAMMPS is installed
     /// (`lmp` on PATH, or $STUDY_LAMMPS), the Fig. 1a bed on a sine floor in LAMMPS's
     /// soft-sphere model against this engine: simulated time per wall second and how far the

@@ -57,6 +57,9 @@ pub const CONTACT_FRACTION: f64 = 1.0 / 14.0;
 pub const STEPS_PER_CONTACT: f64 = 50.0;
 /// Bin width of the profiles, both codes.
 pub const BIN: f64 = 0.5;
+/// Runs of the engine's side (deterministic: the same results each time); the median wall
+/// time is reported.
+pub const ENGINE_REPEATS: usize = 5;
 /// Names LAMMPS's executable goes by, searched on PATH in this order.
 pub const BINARIES: [&str; 4] = ["lmp", "lmp_serial", "lmp_stable", "lmp_mpi"];
 /// The output files the deck writes.
@@ -944,16 +947,26 @@ pub fn main(quick: bool, csv: Option<&Path>) -> Result<(), Failure> {
     let mut ours_spec = spec.clone();
     ours_spec.run.warmup = deck.warmup();
     ours_spec.run.duration = deck.duration();
+    let repeats = if quick { 1 } else { ENGINE_REPEATS };
     eprintln!(
-        "running the engine on the same spec for {} time units ...",
-        ours_spec.run.warmup + ours_spec.run.duration
+        "running the engine on the same spec for {} time units ({repeats} times) ...",
+        ours_spec.run.warmup + ours_spec.run.duration,
     );
-    let start = Instant::now();
-    let results = Run::new(&ours_spec)?.execute(&mut NoHooks)?;
-    let ours = engine_side(&ours_spec, &results, start.elapsed().as_secs_f64());
+    // The engine's part is under a second, where this machine's noise is tens of percent: it
+    // is run ENGINE_REPEATS times (the same trajectory each time) and the median wall kept.
+    let mut walls = Vec::with_capacity(repeats);
+    let mut results = None;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        results = Some(Run::new(&ours_spec)?.execute(&mut NoHooks)?);
+        walls.push(start.elapsed().as_secs_f64());
+    }
+    walls.sort_by(f64::total_cmp);
+    let results = results.expect("at least one run");
+    let ours = engine_side(&ours_spec, &results, walls[walls.len() / 2]);
     println!(
         "LAMMPS comparison: Fig. 1a (N = {}, N_B = {}), sine floor, {} time units each (warm-up {}), \
-         LAMMPS errors from blocks of {}; {}",
+         LAMMPS errors from blocks of {}, the engine's wall time the median of {repeats} runs; {}",
         s.n_total,
         s.n_b,
         ours_spec.run.warmup + ours_spec.run.duration,
