@@ -221,6 +221,8 @@ pub struct Deck {
     pub measure_steps: u64,
     /// Steps per block (one line group per block in the output files).
     pub block_steps: u64,
+    /// Steps between thermo lines (where the overlaps are sampled).
+    pub thermo_steps: u64,
     pub sample_interval: f64,
 }
 
@@ -403,6 +405,7 @@ pub fn deck(spec: &RunSpec, l: &Lengths) -> Result<Deck, Failure> {
         warm_steps,
         measure_steps,
         block_steps,
+        thermo_steps: thermo,
         sample_interval: l.sample_interval,
     })
 }
@@ -993,7 +996,7 @@ pub fn main(quick: bool, csv: Option<&Path>) -> Result<(), Failure> {
     println!(
         "LAMMPS overlaps (sampled every {} steps, in units of sigma = {}): largest between disks {}, \
          mean over contacts {}, largest into the floor {}",
-        (c.steps_per_sample / 20).max(1),
+        deck.thermo_steps,
         s.diameter,
         fmt_opt(pair_overlap),
         fmt_opt(mean_overlap),
@@ -1072,6 +1075,7 @@ mod tests {
             )));
         }
         assert!(i.contains(&format!("timestep {:.17e}", c.dt)));
+        assert!(i.contains(&format!("\nthermo {}\n", d.thermo_steps)));
         assert!(i.contains(&format!("run {}\n", d.warm_steps)));
         assert!(i.contains(&format!("run {}\n", d.measure_steps)));
         assert!(i.contains("bin/1d y 0.0 0.5 units box"));
@@ -1154,15 +1158,17 @@ mod tests {
         let scale = 1.0 / (670.0 * BIN);
         assert!((p.p[1] - 13.18 * scale).abs() < 1e-12);
         assert!((p.err[1] - 0.26 * scale).abs() < 1e-12);
-        // T of the first block by hand: m(Σ n v²/Σ n − |Σ n v/Σ n|²)/2.
-        let b = &blocks[0].rows;
-        let c = b[0][2] + b[1][2];
-        let s2 = b[0][2] * (b[0][5] + b[0][6]) + b[1][2] * (b[1][5] + b[1][6]);
-        let sx = b[0][2] * b[0][3] + b[1][2] * b[1][3];
-        let sy = b[0][2] * b[0][4] + b[1][2] * b[1][4];
-        let t0 = 0.5 * (s2 / c - (sx / c).powi(2) - (sy / c).powi(2));
+        // T of each block by hand, m(Σ n v²/Σ n − |Σ n v/Σ n|²)/2; the estimate is their mean.
+        let by_hand = |b: &[Vec<f64>]| {
+            let c = b[0][2] + b[1][2];
+            let s2 = b[0][2] * (b[0][5] + b[0][6]) + b[1][2] * (b[1][5] + b[1][6]);
+            let sx = b[0][2] * b[0][3] + b[1][2] * b[1][3];
+            let sy = b[0][2] * b[0][4] + b[1][2] * b[1][4];
+            0.5 * (s2 / c - (sx / c).powi(2) - (sy / c).powi(2))
+        };
+        let (t0, t1) = (by_hand(&blocks[0].rows), by_hand(&blocks[1].rows));
         assert!(t0 > 2.0 && t0 < 2.5);
-        assert!(t > 0.0);
+        assert!((t - 0.5 * (t0 + t1)).abs() < 1e-12, "{t} vs {t0}, {t1}");
         assert!(parse_chunks("10 2 3\n 1 0.25 1 0 0 0 0\n").is_err());
         let h = "# Time-averaged data for fix heights\n# TimeStep c_z_a c_z_b\n\
                  2506725 14.691 10.9851\n2785250 14.9917 11.1286\n";
