@@ -6,6 +6,7 @@
 //! never perturbs the trajectory) and the collision sums of the interval just ended.
 
 pub mod collisions;
+mod pair_grid;
 pub mod pairs;
 pub mod profiles;
 pub mod snapshots;

@@ -1,0 +1,342 @@
+//! The cell grid of the pair pass ([`super::pairs`]): rebuilt each sample, it finds every
+//! unordered pair of disks closer than r_cut by comparing each cell with the cells up to
+//! [`REACH`] away (neighbours only, not all pairs).
+
+use crate::sim::{DiskView, minimum_image};
+
+/// A cell grid for the pair pass, rebuilt each sample: cells at least r_cut/[`REACH`] wide
+/// (periodic in x, and in z for a periodic box), each cell compared with the cells up to
+/// `REACH` away, so each unordered pair is visited once. Finer cells than r_cut visit fewer
+/// pairs beyond r_cut: the stencil covers (2·REACH + 1)²/REACH² r_cut² around a disk
+/// against 9 r_cut² for cells of r_cut (6.25 against 9 at REACH = 2).
+#[derive(Debug, Default, Clone)]
+pub(super) struct Grid {
+    nx: usize,
+    nz: usize,
+    /// Cells compared along each axis: `REACH`, or 0 (every pair) in a box too small for it.
+    reach: usize,
+    cell_w: f64,
+    cell_h: f64,
+    z0: f64,
+    /// Disk indices sorted by cell, and each cell's start in `order` (counting sort).
+    order: Vec<u32>,
+    start: Vec<u32>,
+    cell: Vec<u32>,
+    /// Positions in `order`'s order, so a cell's disks are contiguous in memory.
+    xs: Vec<f64>,
+    zs: Vec<f64>,
+    /// What the observers read of each disk, in the same order (see [`Member`]).
+    members: Vec<Member>,
+}
+
+/// A disk as the pair observers read it, stored in the grid's cell order beside its
+/// position: the pair pass then reads consecutive memory instead of the disks by index,
+/// and |v|² is computed once per disk rather than once per pair.
+#[derive(Debug, Default, Clone, Copy)]
+pub(super) struct Member {
+    pub vx: f64,
+    pub vz: f64,
+    /// vₓ² + v_z², summed in that order.
+    pub v2: f64,
+    pub species: u8,
+}
+
+/// Cells of the pair grid per r_cut (see [`Grid`]).
+const REACH: usize = 2;
+
+impl Grid {
+    /// Sorts `disks` into cells of at least r_cut/[`REACH`] (the height of an open box is
+    /// taken from the disks' extent).
+    pub(super) fn build(
+        &mut self,
+        disks: &[DiskView],
+        r_cut: f64,
+        width: f64,
+        height: Option<f64>,
+    ) {
+        // The stencil needs 2·REACH + 1 distinct cells along each periodic axis (with fewer,
+        // neighbouring cells repeat); a box narrower than that (L < 2.5 r_cut) takes every pair.
+        let fits = |length: f64| ((length / r_cut * REACH as f64).floor() as usize) > 2 * REACH;
+        self.reach = if fits(width) && height.is_none_or(fits) {
+            REACH
+        } else {
+            0
+        };
+        let per_cut = self.reach.max(1) as f64;
+        self.nx = ((width / r_cut * per_cut).floor() as usize).max(1);
+        self.cell_w = width / self.nx as f64;
+        match height {
+            Some(h) => {
+                self.nz = ((h / r_cut * per_cut).floor() as usize).max(1);
+                self.cell_h = h / self.nz as f64;
+                self.z0 = 0.0;
+            }
+            None => {
+                let (lo, hi) = disks
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+                        (a.min(d.z), b.max(d.z))
+                    });
+                self.z0 = if lo.is_finite() { lo } else { 0.0 };
+                self.cell_h = r_cut / per_cut;
+                self.nz = if hi.is_finite() {
+                    ((hi - self.z0) / self.cell_h).floor() as usize + 1
+                } else {
+                    1
+                };
+            }
+        }
+        let n_cells = self.nx * self.nz;
+        self.start.clear();
+        self.start.resize(n_cells + 1, 0);
+        self.cell.clear();
+        for d in disks {
+            let cx = ((d.x / self.cell_w) as usize).min(self.nx - 1);
+            let zz = match height {
+                Some(h) => d.z.rem_euclid(h),
+                None => d.z - self.z0,
+            };
+            let cz = ((zz / self.cell_h).max(0.0) as usize).min(self.nz - 1);
+            let c = (cz * self.nx + cx) as u32;
+            self.cell.push(c);
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.clear();
+        self.order.resize(disks.len(), 0);
+        let mut fill = self.start.clone();
+        for (i, &c) in self.cell.iter().enumerate() {
+            self.order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        self.xs.clear();
+        self.zs.clear();
+        self.xs
+            .extend(self.order.iter().map(|&i| disks[i as usize].x));
+        self.zs
+            .extend(self.order.iter().map(|&i| disks[i as usize].z));
+        self.members.clear();
+        self.members.extend(self.order.iter().map(|&i| {
+            let d = &disks[i as usize];
+            Member {
+                vx: d.vx,
+                vz: d.vz,
+                v2: d.vx * d.vx + d.vz * d.vz,
+                species: d.species,
+            }
+        }));
+    }
+
+    /// The disks in the grid's order: position `a` of [`Grid::for_pairs`] is `members()[a]`.
+    pub(super) fn members(&self) -> &[Member] {
+        &self.members
+    }
+
+    /// The index, among the disks the grid was built from, of the disk at position `a`.
+    #[cfg(test)]
+    fn disk(&self, a: usize) -> usize {
+        self.order[a] as usize
+    }
+
+    /// Calls `f(a, b, r, z_mid)` once for every unordered pair closer than r_cut: a, b are
+    /// positions in the grid's order (see [`Grid::members`]), r their distance and z_mid
+    /// the height of their midpoint (wrapped into a periodic box).
+    pub(super) fn for_pairs(
+        &self,
+        r_cut: f64,
+        width: f64,
+        height: Option<f64>,
+        mut f: impl FnMut(usize, usize, f64, f64),
+    ) {
+        let pass = Pass {
+            grid: self,
+            r2: r_cut * r_cut,
+            height,
+        };
+        let n = self.order.len();
+        if self.reach == 0 {
+            for a in 0..n {
+                for b in a + 1..n {
+                    let dx = minimum_image(self.xs[b] - self.xs[a], width);
+                    let dz = self.zs[b] - self.zs[a];
+                    let dz = height.map_or(dz, |h| minimum_image(dz, h));
+                    let d2 = dx * dx + dz * dz;
+                    if d2 < pass.r2 {
+                        pass.report(a, b, dz, d2, &mut f);
+                    }
+                }
+            }
+            return;
+        }
+        let (nx, nz, reach) = (self.nx, self.nz, self.reach);
+        let range = |cx: usize, cz: usize| {
+            let c = cz * nx + cx;
+            self.start[c] as usize..self.start[c + 1] as usize
+        };
+        // A neighbour `d` columns away (−reach ≤ d ≤ reach) and the shift of its x that
+        // makes the separation the minimum image (the cell lies across the periodic edge).
+        let column = |cx: usize, d: isize| {
+            let c = cx as isize + d;
+            if c < 0 {
+                ((c + nx as isize) as usize, -width)
+            } else if c >= nx as isize {
+                ((c - nx as isize) as usize, width)
+            } else {
+                (c as usize, 0.0)
+            }
+        };
+        let reach_i = reach as isize;
+        for cz in 0..nz {
+            // Rows above, up to `reach`, with their z shift (wrapped in a periodic box, cut
+            // at the top otherwise).
+            let rows_above = (1..=reach).filter_map(|d| match height {
+                _ if cz + d < nz => Some((cz + d, 0.0)),
+                Some(h) => Some(((cz + d) % nz, h)),
+                None => None,
+            });
+            for cx in 0..nx {
+                let here = range(cx, cz);
+                for a in here.clone() {
+                    pass.against(a, a + 1..here.end, 0.0, 0.0, &mut f);
+                }
+                // Half of the neighbours: `reach` cells to the right in this row, and the
+                // 2·reach + 1 cells centred on this column in each row above.
+                let right = (1..=reach_i).map(|d| (column(cx, d), (cz, 0.0)));
+                let above = rows_above
+                    .clone()
+                    .flat_map(|row| (-reach_i..=reach_i).map(move |d| (column(cx, d), row)));
+                for ((ox, sx), (oz, sz)) in right.chain(above) {
+                    let there = range(ox, oz);
+                    for a in here.clone() {
+                        pass.against(a, there.clone(), sx, sz, &mut f);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// One sample's pair search over a built [`Grid`].
+struct Pass<'a> {
+    grid: &'a Grid,
+    r2: f64,
+    height: Option<f64>,
+}
+
+impl Pass<'_> {
+    /// Calls `f` for disk `a` (a position in the grid's order) and each disk at positions
+    /// `others` closer than r_cut, the separation shifted by `sx`, `sz` (0 or ± the period:
+    /// the minimum image, found per cell rather than per pair).
+    #[inline(always)]
+    fn against(
+        &self,
+        a: usize,
+        others: std::ops::Range<usize>,
+        sx: f64,
+        sz: f64,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+    ) {
+        let g = self.grid;
+        let (xa, za) = (g.xs[a], g.zs[a]);
+        let start = others.start;
+        let (xs, zs) = (&g.xs[others.clone()], &g.zs[others]);
+        for (k, (&xb, &zb)) in xs.iter().zip(zs).enumerate() {
+            let (dx, dz) = ((xb - xa) + sx, (zb - za) + sz);
+            let d2 = dx * dx + dz * dz;
+            if d2 < self.r2 {
+                self.report(a, start + k, dz, d2, f);
+            }
+        }
+    }
+
+    /// Reports the pair at positions (a, b), closer than r_cut, with z_b − z_a = dz and
+    /// squared distance d2: the midpoint wrapped into a periodic box.
+    #[inline(always)]
+    fn report(
+        &self,
+        a: usize,
+        b: usize,
+        dz: f64,
+        d2: f64,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+    ) {
+        let g = self.grid;
+        let mut z_mid = g.zs[a] + 0.5 * dz;
+        if let Some(h) = self.height {
+            z_mid = z_mid.rem_euclid(h);
+        }
+        f(a, b, d2.sqrt(), z_mid);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A disk whose velocity and species are made from its position (checked after sorting).
+    fn view(x: f64, z: f64) -> DiskView {
+        DiskView {
+            x,
+            z,
+            vx: 0.5 * x,
+            vz: -z,
+            species: u8::from(x < z),
+        }
+    }
+
+    #[test]
+    fn grid_visits_every_close_pair_once() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let r_cut = 2.5;
+        // Widths giving the full stencil (20, 13) and every pair (6, too narrow for it).
+        for (width, height) in [
+            (20.0, None),
+            (20.0, Some(17.0)),
+            (13.0, Some(13.0)),
+            (6.0, None),
+            (20.0, Some(6.0)),
+        ] {
+            let disks: Vec<DiskView> = (0..300)
+                .map(|_| {
+                    let z = rng.random::<f64>() * height.unwrap_or(17.0);
+                    view(rng.random::<f64>() * width, z)
+                })
+                .collect();
+            let mut grid = Grid::default();
+            grid.build(&disks, r_cut, width, height);
+            let mut seen = std::collections::BTreeMap::new();
+            grid.for_pairs(r_cut, width, height, |a, b, r, _| {
+                let (i, j) = (grid.disk(a), grid.disk(b));
+                let key = (i.min(j), i.max(j));
+                for (p, k) in [(a, i), (b, j)] {
+                    let (m, d) = (grid.members()[p], disks[k]);
+                    assert_eq!((m.vx, m.vz, m.species), (d.vx, d.vz, d.species));
+                    assert_eq!(m.v2, d.vx * d.vx + d.vz * d.vz);
+                }
+                assert!(seen.insert(key, r).is_none(), "pair visited twice");
+            });
+            let mut brute = std::collections::BTreeMap::new();
+            for i in 0..disks.len() {
+                for j in i + 1..disks.len() {
+                    let dx = minimum_image(disks[j].x - disks[i].x, width);
+                    let mut dz = disks[j].z - disks[i].z;
+                    if let Some(h) = height {
+                        dz = minimum_image(dz, h);
+                    }
+                    let r = dx.hypot(dz);
+                    if r < r_cut {
+                        brute.insert((i, j), r);
+                    }
+                }
+            }
+            assert_eq!(seen.len(), brute.len(), "width {width}, height {height:?}");
+            for (key, r) in &brute {
+                let got = seen[key];
+                assert!((got - r).abs() < 1e-12, "{key:?}: {got} vs {r}");
+            }
+        }
+    }
+}
