@@ -960,7 +960,11 @@ impl BlockSeries {
     /// independent, so groups at least that long are too. With `dim = 0` or
     /// no estimate, 64 clamped to `n_blocks()`.
     pub fn default_groups(&self) -> usize {
+        // A component of a silent chunk is +0.0 in every block: its analysis chooses level
+        // 0, all `n_blocks` blocks, which changes no minimum once clamped to `n_blocks`.
+        // Skipping those saves most of the work for histograms by height.
         let worst = (0..self.dim)
+            .filter(|&c| !self.is_silent(c))
             .filter_map(|c| self.estimate(c))
             .map(|e| e.n_blocks)
             .min()
@@ -1040,12 +1044,21 @@ impl BlockSeries {
         if component >= self.dim {
             return None;
         }
-        let means: Vec<f64> = self
-            .block_means(component)
-            .skip(blocks.start)
-            .take(blocks.len())
-            .collect();
+        let means: Vec<f64> = if self.is_silent(component) {
+            // Every block sum is +0.0, and so is every block mean (0/size).
+            vec![0.0; blocks.len()]
+        } else {
+            self.block_means(component)
+                .skip(blocks.start)
+                .take(blocks.len())
+                .collect()
+        };
         blocking_analysis(means, self.block_size)
+    }
+
+    /// Whether `component` (< dim) lies in a chunk that was +0.0 in every sample so far.
+    fn is_silent(&self, component: usize) -> bool {
+        self.silent.0[component / CHUNK]
     }
 }
 
@@ -1303,6 +1316,37 @@ mod tests {
         assert_eq!(t.silent.0, s.silent.0);
         assert!(s.mean(CHUNK + 3).unwrap() != 0.0);
         assert_eq!(s.mean(2 * CHUNK).unwrap().to_bits(), 0);
+    }
+
+    /// The analyses' shortcut for silent chunks (their block means taken as zeros, and
+    /// skipped by `default_groups`) returns what the full analysis returns.
+    #[test]
+    fn silent_components_are_analysed_exactly() {
+        let dim = 3 * CHUNK + 5;
+        let mut s = BlockSeries::new(dim, 64);
+        let mut r = rng(12);
+        // Few blocks (fewer than MIN_BLOCKS_FOR_TEST) and many (merged, power-of-two size).
+        for n in 0..3000 {
+            let sample: Vec<f64> = (0..dim)
+                .map(|c| if c < CHUNK { r.random::<f64>() } else { 0.0 })
+                .collect();
+            s.push(&sample);
+            if n != 40 && n != 2999 {
+                continue;
+            }
+            let full = |c: usize| {
+                let means: Vec<f64> = s.block_means(c).collect();
+                let mut e = blocking_analysis(means, s.block_size())?.estimate();
+                e.tau_int = Some(s.tau_int(c, e.error)?);
+                e.check()
+            };
+            for c in [0, CHUNK - 1, CHUNK, 2 * CHUNK + 7, dim - 1] {
+                assert_eq!(s.estimate(c), full(c), "component {c} after {n} samples");
+            }
+            let worst = (0..dim).filter_map(full).map(|e| e.n_blocks).min().unwrap();
+            assert_eq!(s.default_groups(), worst.clamp(16, 64).min(s.n_blocks()));
+        }
+        assert!(s.is_silent(CHUNK) && !s.is_silent(0));
     }
 
     #[test]
