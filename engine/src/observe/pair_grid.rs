@@ -142,7 +142,9 @@ impl Grid {
 
     /// Calls `f(a, b, r, z_mid)` once for every unordered pair closer than r_cut: a, b are
     /// positions in the grid's order (see [`Grid::members`]), r their distance and z_mid
-    /// the height of their midpoint (wrapped into a periodic box).
+    /// the height of their midpoint (wrapped into a periodic box). Pairs come disk by disk
+    /// (a in the grid's order), each disk's partners b > a in its own row of cells and all
+    /// its partners in the rows above.
     pub(super) fn for_pairs(
         &self,
         r_cut: f64,
@@ -150,10 +152,12 @@ impl Grid {
         height: Option<f64>,
         mut f: impl FnMut(usize, usize, f64, f64),
     ) {
-        let pass = Pass {
+        let mut pass = Pass {
             grid: self,
             r2: r_cut * r_cut,
             height,
+            hits: Vec::new(),
+            n_hits: 0,
         };
         let n = self.order.len();
         if self.reach == 0 {
@@ -171,22 +175,6 @@ impl Grid {
             return;
         }
         let (nx, nz, reach) = (self.nx, self.nz, self.reach);
-        let range = |cx: usize, cz: usize| {
-            let c = cz * nx + cx;
-            self.start[c] as usize..self.start[c + 1] as usize
-        };
-        // A neighbour `d` columns away (−reach ≤ d ≤ reach) and the shift of its x that
-        // makes the separation the minimum image (the cell lies across the periodic edge).
-        let column = |cx: usize, d: isize| {
-            let c = cx as isize + d;
-            if c < 0 {
-                ((c + nx as isize) as usize, -width)
-            } else if c >= nx as isize {
-                ((c - nx as isize) as usize, width)
-            } else {
-                (c as usize, 0.0)
-            }
-        };
         let reach_i = reach as isize;
         for cz in 0..nz {
             // Rows above, up to `reach`, with their z shift (wrapped in a periodic box, cut
@@ -197,25 +185,66 @@ impl Grid {
                 None => None,
             });
             for cx in 0..nx {
-                let here = range(cx, cz);
-                for a in here.clone() {
-                    pass.against(a, a + 1..here.end, 0.0, 0.0, &mut f);
-                }
-                // Half of the neighbours: `reach` cells to the right in this row, and the
-                // 2·reach + 1 cells centred on this column in each row above.
-                let right = (1..=reach_i).map(|d| (column(cx, d), (cz, 0.0)));
-                let above = rows_above
-                    .clone()
-                    .flat_map(|row| (-reach_i..=reach_i).map(move |d| (column(cx, d), row)));
-                for ((ox, sx), (oz, sz)) in right.chain(above) {
-                    let there = range(ox, oz);
-                    for a in here.clone() {
-                        pass.against(a, there.clone(), sx, sz, &mut f);
+                let c = cz * nx + cx;
+                for a in self.start[c] as usize..self.start[c + 1] as usize {
+                    // Half of the neighbours: the disks after a in its own cell and the
+                    // `reach` cells to its right, and the 2·reach + 1 cells centred on its
+                    // column in each row above. Each run of cells of one row is one
+                    // contiguous range of disks (split where it wraps across the edge).
+                    pass.n_hits = 0;
+                    let own_row = self.runs(cz, cx as isize, cx as isize + reach_i, width);
+                    for (i, (cells, sx)) in own_row.enumerate() {
+                        // The first run starts at a's own cell (it cannot wrap: cx ≥ 0).
+                        let first = if i == 0 { a + 1 } else { cells.start };
+                        pass.collect(a, first..cells.end, sx, 0.0);
                     }
+                    for (oz, sz) in rows_above.clone() {
+                        let (lo, hi) = (cx as isize - reach_i, cx as isize + reach_i);
+                        for (cells, sx) in self.runs(oz, lo, hi, width) {
+                            pass.collect(a, cells, sx, sz);
+                        }
+                    }
+                    pass.report_hits(a, &mut f);
                 }
             }
         }
     }
+
+    /// The disks of the cells in row `cz`, columns `lo..=hi` (which may reach one period
+    /// beyond either edge), as at most three contiguous ranges, each with the x shift that
+    /// makes its separations minimum images: −L_x left of column 0, +L_x right of nx − 1.
+    fn runs(
+        &self,
+        cz: usize,
+        lo: isize,
+        hi: isize,
+        width: f64,
+    ) -> impl Iterator<Item = (std::ops::Range<usize>, f64)> + '_ {
+        let nx = self.nx as isize;
+        let row = cz * self.nx;
+        [
+            (lo, hi.min(-1), nx, -width),
+            (lo.max(0), hi.min(nx - 1), 0, 0.0),
+            (lo.max(nx), hi, -nx, width),
+        ]
+        .into_iter()
+        .filter(|&(l, h, _, _)| l <= h)
+        .map(move |(l, h, wrap, sx)| {
+            let (l, h) = ((l + wrap) as usize, (h + wrap) as usize);
+            (
+                self.start[row + l] as usize..self.start[row + h + 1] as usize,
+                sx,
+            )
+        })
+    }
+}
+
+/// A candidate partner that passed the distance test: position, z_b − z_a, r².
+#[derive(Debug, Default, Clone, Copy)]
+struct Hit {
+    b: u32,
+    dz: f64,
+    d2: f64,
 }
 
 /// One sample's pair search over a built [`Grid`].
@@ -223,31 +252,46 @@ struct Pass<'a> {
     grid: &'a Grid,
     r2: f64,
     height: Option<f64>,
+    /// The current disk's partners found so far, `hits[..n_hits]` (the rest is scratch).
+    hits: Vec<Hit>,
+    n_hits: usize,
 }
 
 impl Pass<'_> {
-    /// Calls `f` for disk `a` (a position in the grid's order) and each disk at positions
-    /// `others` closer than r_cut, the separation shifted by `sx`, `sz` (0 or ± the period:
-    /// the minimum image, found per cell rather than per pair).
+    /// Adds to the hits of disk `a` (a position in the grid's order) each disk at
+    /// positions `others` closer than r_cut, the separation shifted by `sx`, `sz` (0 or
+    /// ± the period: the minimum image, found per run of cells rather than per pair).
+    /// Without a branch per candidate: each is written, and kept by advancing the count
+    /// when it passes (about half do, a branch on it would be mispredicted often).
     #[inline(always)]
-    fn against(
-        &self,
-        a: usize,
-        others: std::ops::Range<usize>,
-        sx: f64,
-        sz: f64,
-        f: &mut impl FnMut(usize, usize, f64, f64),
-    ) {
+    fn collect(&mut self, a: usize, others: std::ops::Range<usize>, sx: f64, sz: f64) {
         let g = self.grid;
         let (xa, za) = (g.xs[a], g.zs[a]);
+        let needed = self.n_hits + others.len();
+        if self.hits.len() < needed {
+            self.hits.resize(needed, Hit::default());
+        }
         let start = others.start;
         let (xs, zs) = (&g.xs[others.clone()], &g.zs[others]);
+        let mut n = self.n_hits;
         for (k, (&xb, &zb)) in xs.iter().zip(zs).enumerate() {
             let (dx, dz) = ((xb - xa) + sx, (zb - za) + sz);
             let d2 = dx * dx + dz * dz;
-            if d2 < self.r2 {
-                self.report(a, start + k, dz, d2, f);
-            }
+            self.hits[n] = Hit {
+                b: (start + k) as u32,
+                dz,
+                d2,
+            };
+            n += usize::from(d2 < self.r2);
+        }
+        self.n_hits = n;
+    }
+
+    /// Reports disk `a`'s collected hits in the order found.
+    #[inline(always)]
+    fn report_hits(&self, a: usize, f: &mut impl FnMut(usize, usize, f64, f64)) {
+        for h in &self.hits[..self.n_hits] {
+            self.report(a, h.b as usize, h.dz, h.d2, f);
         }
     }
 
@@ -291,15 +335,19 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
         let r_cut = 2.5;
-        // Widths giving the full stencil (20, 13) and every pair (6, too narrow for it).
-        for (width, height) in [
-            (20.0, None),
-            (20.0, Some(17.0)),
-            (13.0, Some(13.0)),
-            (6.0, None),
-            (20.0, Some(6.0)),
+        // Widths giving the full stencil (20, 13) and every pair (6, too narrow for it);
+        // dense boxes, and sparse ones where most cells are empty (runs of cells that wrap
+        // across the edge start where empty cells end).
+        for (width, height, n) in [
+            (20.0, None, 300),
+            (20.0, Some(17.0), 300),
+            (13.0, Some(13.0), 300),
+            (6.0, None, 300),
+            (20.0, Some(6.0), 300),
+            (20.0, None, 12),
+            (13.0, Some(13.0), 9),
         ] {
-            let disks: Vec<DiskView> = (0..300)
+            let disks: Vec<DiskView> = (0..n)
                 .map(|_| {
                     let z = rng.random::<f64>() * height.unwrap_or(17.0);
                     view(rng.random::<f64>() * width, z)
