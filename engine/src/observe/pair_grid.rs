@@ -140,9 +140,9 @@ impl Grid {
         self.order[a] as usize
     }
 
-    /// Calls `f(a, b, r, z_mid)` once for every unordered pair closer than r_cut: a, b are
-    /// positions in the grid's order (see [`Grid::members`]), r their distance and z_mid
-    /// the height of their midpoint (wrapped into a periodic box). Pairs come disk by disk
+    /// Calls `sink.pair(a, b, r, z_mid)` once for every unordered pair closer than r_cut:
+    /// a, b are positions in the grid's order (see [`Grid::members`]), r their distance
+    /// and z_mid the height of their midpoint (wrapped into a periodic box). Pairs come disk by disk
     /// (a in the grid's order), each disk's partners b > a in its own row of cells and all
     /// its partners in the rows above.
     pub(super) fn for_pairs(
@@ -150,7 +150,7 @@ impl Grid {
         r_cut: f64,
         width: f64,
         height: Option<f64>,
-        mut f: impl FnMut(usize, usize, f64, f64),
+        sink: &mut impl PairSink,
     ) {
         let mut pass = Pass {
             grid: self,
@@ -168,7 +168,7 @@ impl Grid {
                     let dz = height.map_or(dz, |h| minimum_image(dz, h));
                     let d2 = dx * dx + dz * dz;
                     if d2 < pass.r2 {
-                        pass.report(a, b, dz, d2, &mut f);
+                        pass.report(a, b, dz, d2, sink);
                     }
                 }
             }
@@ -204,7 +204,7 @@ impl Grid {
                             pass.collect(a, cells, sx, sz);
                         }
                     }
-                    pass.report_hits(a, &mut f);
+                    pass.report_hits(a, sink);
                 }
             }
         }
@@ -237,6 +237,13 @@ impl Grid {
             )
         })
     }
+}
+
+/// What receives the pairs of [`Grid::for_pairs`]. A trait rather than a closure so that
+/// the receiver's `#[inline(always)]` puts its work inside the pair loop.
+pub(super) trait PairSink {
+    /// The pair at grid positions (a, b), distance r, midpoint height z_mid.
+    fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64);
 }
 
 /// A candidate partner that passed the distance test: position, z_b − z_a, r².
@@ -289,35 +296,37 @@ impl Pass<'_> {
 
     /// Reports disk `a`'s collected hits in the order found.
     #[inline(always)]
-    fn report_hits(&self, a: usize, f: &mut impl FnMut(usize, usize, f64, f64)) {
+    fn report_hits(&self, a: usize, sink: &mut impl PairSink) {
         for h in &self.hits[..self.n_hits] {
-            self.report(a, h.b as usize, h.dz, h.d2, f);
+            self.report(a, h.b as usize, h.dz, h.d2, sink);
         }
     }
 
     /// Reports the pair at positions (a, b), closer than r_cut, with z_b − z_a = dz and
     /// squared distance d2: the midpoint wrapped into a periodic box.
     #[inline(always)]
-    fn report(
-        &self,
-        a: usize,
-        b: usize,
-        dz: f64,
-        d2: f64,
-        f: &mut impl FnMut(usize, usize, f64, f64),
-    ) {
+    fn report(&self, a: usize, b: usize, dz: f64, d2: f64, sink: &mut impl PairSink) {
         let g = self.grid;
         let mut z_mid = g.zs[a] + 0.5 * dz;
         if let Some(h) = self.height {
             z_mid = z_mid.rem_euclid(h);
         }
-        f(a, b, d2.sqrt(), z_mid);
+        sink.pair(a, b, d2.sqrt(), z_mid);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A closure as a [`PairSink`].
+    struct Each<F>(F);
+
+    impl<F: FnMut(usize, usize, f64, f64)> PairSink for Each<F> {
+        fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
+            (self.0)(a, b, r, z_mid)
+        }
+    }
 
     /// A disk whose velocity and species are made from its position (checked after sorting).
     fn view(x: f64, z: f64) -> DiskView {
@@ -356,16 +365,21 @@ mod tests {
             let mut grid = Grid::default();
             grid.build(&disks, r_cut, width, height);
             let mut seen = std::collections::BTreeMap::new();
-            grid.for_pairs(r_cut, width, height, |a, b, r, _| {
-                let (i, j) = (grid.disk(a), grid.disk(b));
-                let key = (i.min(j), i.max(j));
-                for (p, k) in [(a, i), (b, j)] {
-                    let (m, d) = (grid.members()[p], disks[k]);
-                    assert_eq!((m.vx, m.vz, m.species), (d.vx, d.vz, d.species));
-                    assert_eq!(m.v2, d.vx * d.vx + d.vz * d.vz);
-                }
-                assert!(seen.insert(key, r).is_none(), "pair visited twice");
-            });
+            grid.for_pairs(
+                r_cut,
+                width,
+                height,
+                &mut Each(|a, b, r, _| {
+                    let (i, j) = (grid.disk(a), grid.disk(b));
+                    let key = (i.min(j), i.max(j));
+                    for (p, k) in [(a, i), (b, j)] {
+                        let (m, d) = (grid.members()[p], disks[k]);
+                        assert_eq!((m.vx, m.vz, m.species), (d.vx, d.vz, d.species));
+                        assert_eq!(m.v2, d.vx * d.vx + d.vz * d.vz);
+                    }
+                    assert!(seen.insert(key, r).is_none(), "pair visited twice");
+                }),
+            );
             let mut brute = std::collections::BTreeMap::new();
             for i in 0..disks.len() {
                 for j in i + 1..disks.len() {

@@ -21,7 +21,7 @@
 //!
 //! Errors: blocking for counts, block jackknife for ratios and derived quantities.
 
-use super::pair_grid::Grid;
+use super::pair_grid::{Grid, Member, PairSink};
 use super::profiles::{ProfileAccumulator, profile_extent};
 use super::{Frame, Observable};
 use crate::results::{PairCorrelation, PairSlab, RadialSlab, RadialTemperature, Results, Scalar};
@@ -186,6 +186,53 @@ fn t_index(h: &Histogram, s: usize, combo: usize, k: usize, q: usize) -> usize {
     ((s * 4 + combo) * h.n_r + k) * T_SUMS + q
 }
 
+/// One sample's histograms as the pair pass fills them.
+struct Tally<'a> {
+    sigma: f64,
+    g: Option<&'a Histogram>,
+    t: Option<&'a Histogram>,
+    shared_slabs: bool,
+    members: &'a [Member],
+    sg: &'a mut [f64],
+    st: &'a mut [f64],
+}
+
+impl PairSink for Tally<'_> {
+    /// Counts the pair at grid positions (a, b), distance r, midpoint height z_mid, in g
+    /// and adds each disk's velocity, around the other, to the radial-temperature sums.
+    /// Inlined into the pair loop (a call per pair would cost its spills and its latency).
+    #[inline(always)]
+    fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
+        let (ma, mb) = (&self.members[a], &self.members[b]);
+        let slab_g = self.g.and_then(|h| h.slab_of(z_mid));
+        if let (Some(h), Some(s)) = (self.g, slab_g)
+            && let Some(k) = h.bin_of(r, self.sigma)
+        {
+            self.sg[g_index(h, s, (ma.species + mb.species) as usize, k)] += 1.0;
+        }
+        if let Some(h) = self.t
+            && let Some(s) = if self.shared_slabs {
+                slab_g
+            } else {
+                h.slab_of(z_mid)
+            }
+            && let Some(k) = h.bin_of(r, self.sigma)
+        {
+            for (m, other) in [(ma, mb), (mb, ma)] {
+                let combo = 2 * m.species as usize + other.species as usize;
+                let c = t_index(h, s, combo, k, 0);
+                let sums: &mut [f64; T_SUMS] = (&mut self.st[c..c + T_SUMS])
+                    .try_into()
+                    .expect("T_SUMS slots");
+                sums[0] += 1.0;
+                sums[1] += m.vx;
+                sums[2] += m.vz;
+                sums[3] += m.v2;
+            }
+        }
+    }
+}
+
 impl Observable for PairObserver {
     fn needs_disks(&self) -> bool {
         true
@@ -213,39 +260,17 @@ impl Observable for PairObserver {
         self.grid.build(f.disks, r_cut, width, height);
         let g = self.g.as_ref().map(|(h, _)| h);
         let t = self.t.as_ref().map(|(h, _)| h);
-        // The default histograms share their slabs: the slab is then found once per pair.
-        let shared_slabs = matches!((g, t), (Some(g), Some(t)) if g.slab == t.slab);
-        let members = self.grid.members();
-        let (sg, st) = (&mut self.scratch_g, &mut self.scratch_t);
-        self.grid.for_pairs(r_cut, width, height, |a, b, r, z_mid| {
-            let (ma, mb) = (&members[a], &members[b]);
-            let slab_g = g.and_then(|h| h.slab_of(z_mid));
-            if let (Some(h), Some(s)) = (g, slab_g)
-                && let Some(k) = h.bin_of(r, sigma)
-            {
-                sg[g_index(h, s, (ma.species + mb.species) as usize, k)] += 1.0;
-            }
-            if let Some(h) = t
-                && let Some(s) = if shared_slabs {
-                    slab_g
-                } else {
-                    h.slab_of(z_mid)
-                }
-                && let Some(k) = h.bin_of(r, sigma)
-            {
-                // The velocity of each disk of the pair, around the other.
-                for (m, other) in [(ma, mb), (mb, ma)] {
-                    let combo = 2 * m.species as usize + other.species as usize;
-                    let c = t_index(h, s, combo, k, 0);
-                    let sums: &mut [f64; T_SUMS] =
-                        (&mut st[c..c + T_SUMS]).try_into().expect("T_SUMS slots");
-                    sums[0] += 1.0;
-                    sums[1] += m.vx;
-                    sums[2] += m.vz;
-                    sums[3] += m.v2;
-                }
-            }
-        });
+        let mut tally = Tally {
+            sigma,
+            g,
+            t,
+            // The default histograms share their slabs: the slab is then found once.
+            shared_slabs: matches!((g, t), (Some(g), Some(t)) if g.slab == t.slab),
+            members: self.grid.members(),
+            sg: &mut self.scratch_g,
+            st: &mut self.scratch_t,
+        };
+        self.grid.for_pairs(r_cut, width, height, &mut tally);
         if let Some((_, series)) = &mut self.g {
             series.push(&self.scratch_g);
         }
