@@ -70,12 +70,13 @@ impl Histogram {
         }
     }
 
-    /// The slab of a pair whose midpoint is at height z_mid, ⌊z_mid/slab⌋, if below the top.
+    /// The slab of a pair whose midpoint is at height z_mid, ⌊z_mid·(1/slab)⌋, if below the
+    /// top (`inv_slab` = 1/slab: see [`Histogram::bin_of`] on the multiplication).
     #[inline]
-    fn slab_of(&self, z_mid: f64) -> Option<usize> {
+    fn slab_of(&self, z_mid: f64, inv_slab: f64) -> Option<usize> {
         // For q ≥ 0, `q as u32` is ⌊q⌋ (a saturating cast, cheaper than to usize, where
         // `floor` is a libm call on baseline x86-64); NaN fails `q >= 0`.
-        let s = z_mid / self.slab;
+        let s = z_mid * inv_slab;
         if !(s >= 0.0) {
             return None;
         }
@@ -83,14 +84,17 @@ impl Histogram {
         (s < self.n_slabs).then_some(s)
     }
 
-    /// The r bin of a pair at distance r, ⌊(r − σ)/Δr⌋ clamped to [0, n_r), if r < r_max.
+    /// The r bin of a pair at distance r, ⌊(r − σ)·(1/Δr)⌋ clamped to [0, n_r), if r < r_max
+    /// (`inv_dr` = 1/Δr). A multiplication, not a division: the division's latency lay on
+    /// the pair loop's critical path (4% of a Fig. 1a run with every observable). The two
+    /// can differ only for a distance within an ulp of a bin edge.
     #[inline]
-    fn bin_of(&self, r: f64, sigma: f64) -> Option<usize> {
+    fn bin_of(&self, r: f64, sigma: f64, inv_dr: f64) -> Option<usize> {
         if r >= self.r_max {
             return None;
         }
         // r < r_max bounds k; overlapping disks (r < σ) count in the first bin.
-        Some((((r - sigma) / self.dr).max(0.0) as u32 as usize).min(self.n_r - 1))
+        Some((((r - sigma) * inv_dr).max(0.0) as u32 as usize).min(self.n_r - 1))
     }
 
     fn r_centre(&self, k: usize, sigma: f64) -> f64 {
@@ -192,6 +196,9 @@ struct Tally<'a> {
     g: Option<&'a Histogram>,
     t: Option<&'a Histogram>,
     shared_slabs: bool,
+    /// (1/slab, 1/Δr) of each histogram.
+    inv_g: (f64, f64),
+    inv_t: (f64, f64),
     members: &'a [Member],
     sg: &'a mut [f64],
     st: &'a mut [f64],
@@ -204,9 +211,9 @@ impl PairSink for Tally<'_> {
     #[inline(always)]
     fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
         let (ma, mb) = (&self.members[a], &self.members[b]);
-        let slab_g = self.g.and_then(|h| h.slab_of(z_mid));
+        let slab_g = self.g.and_then(|h| h.slab_of(z_mid, self.inv_g.0));
         if let (Some(h), Some(s)) = (self.g, slab_g)
-            && let Some(k) = h.bin_of(r, self.sigma)
+            && let Some(k) = h.bin_of(r, self.sigma, self.inv_g.1)
         {
             self.sg[g_index(h, s, (ma.species + mb.species) as usize, k)] += 1.0;
         }
@@ -214,9 +221,9 @@ impl PairSink for Tally<'_> {
             && let Some(s) = if self.shared_slabs {
                 slab_g
             } else {
-                h.slab_of(z_mid)
+                h.slab_of(z_mid, self.inv_t.0)
             }
-            && let Some(k) = h.bin_of(r, self.sigma)
+            && let Some(k) = h.bin_of(r, self.sigma, self.inv_t.1)
         {
             for (m, other) in [(ma, mb), (mb, ma)] {
                 let combo = 2 * m.species as usize + other.species as usize;
@@ -266,6 +273,8 @@ impl Observable for PairObserver {
             t,
             // The default histograms share their slabs: the slab is then found once.
             shared_slabs: matches!((g, t), (Some(g), Some(t)) if g.slab == t.slab),
+            inv_g: g.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
+            inv_t: t.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
             members: self.grid.members(),
             sg: &mut self.scratch_g,
             st: &mut self.scratch_t,
