@@ -772,6 +772,10 @@ impl BlockSeries {
     /// x̄ = (1/N) Σ_t x_t. `None` without complete blocks or if
     /// `component >= dim`.
     pub fn mean(&self, component: usize) -> Option<f64> {
+        if component < self.dim && self.n_blocks > 0 && self.is_silent(component) {
+            // The mean of zeros, as computed below: exactly +0.0.
+            return Some(0.0);
+        }
         let means: Vec<f64> = self.block_means(component).collect();
         if means.is_empty() {
             return None;
@@ -1318,8 +1322,8 @@ mod tests {
         assert_eq!(s.mean(2 * CHUNK).unwrap().to_bits(), 0);
     }
 
-    /// The analyses' shortcut for silent chunks (their block means taken as zeros, and
-    /// skipped by `default_groups`) returns what the full analysis returns.
+    /// The analyses' shortcut for silent chunks (their block means taken as zeros, their
+    /// mean +0.0, and skipped by `default_groups`) returns what the full analysis returns.
     #[test]
     fn silent_components_are_analysed_exactly() {
         let dim = 3 * CHUNK + 5;
@@ -1342,6 +1346,8 @@ mod tests {
             };
             for c in [0, CHUNK - 1, CHUNK, 2 * CHUNK + 7, dim - 1] {
                 assert_eq!(s.estimate(c), full(c), "component {c} after {n} samples");
+                let mean = moments(&s.block_means(c).collect::<Vec<_>>()).mean;
+                assert_eq!(s.mean(c).map(f64::to_bits), Some(mean.to_bits()));
             }
             let worst = (0..dim).filter_map(full).map(|e| e.n_blocks).min().unwrap();
             assert_eq!(s.default_groups(), worst.clamp(16, 64).min(s.n_blocks()));

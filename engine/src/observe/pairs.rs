@@ -26,7 +26,7 @@ use super::profiles::{ProfileAccumulator, profile_extent};
 use super::{Frame, Observable};
 use crate::results::{PairCorrelation, PairSlab, RadialSlab, RadialTemperature, Results, Scalar};
 use crate::spec::RunSpec;
-use crate::stats::BlockSeries;
+use crate::stats::{BlockSeries, Resamples};
 use serde::{Deserialize, Serialize};
 
 /// A profile in r with its errors (null where undefined).
@@ -185,6 +185,11 @@ fn n_index(h: &Histogram, s: usize, species: usize) -> usize {
     s * (3 * h.n_r + 2) + 3 * h.n_r + species
 }
 
+/// Whether slab s holds disks on average (the slabs reported; the others are skipped).
+fn occupied(h: &Histogram, rs: &Resamples, s: usize) -> bool {
+    rs.full[n_index(h, s, 0)] + rs.full[n_index(h, s, 1)] >= 1e-9
+}
+
 /// Index of sum `q` for μ around ν (combo = 2μ + ν) in slab s, bin k.
 fn t_index(h: &Histogram, s: usize, combo: usize, k: usize, q: usize) -> usize {
     ((s * 4 + combo) * h.n_r + k) * T_SUMS + q
@@ -291,8 +296,12 @@ impl Observable for PairObserver {
     fn report(&self, out: &mut Results) {
         let means = self.profile.means();
         if let Some((h, series)) = &self.g {
-            let expected = self.expected_counts(h, &means);
-            let pc = self.pair_report(h, series, &expected);
+            let groups = series.default_groups().min(series.n_blocks());
+            let rs = series.resamples(groups);
+            let pc = rs.and_then(|rs| {
+                let expected = self.expected_counts(h, &means, |s| occupied(h, &rs, s));
+                self.pair_report(h, series, &rs, &expected)
+            });
             if let Some(pc) = pc {
                 let reference = &pc.slabs[pc.reference_slab];
                 for (name, chi) in [
@@ -364,8 +373,14 @@ impl PairObserver {
         (1.0 - w) * p.density(means, k, species) + w * p.density(means, k + 1, species)
     }
 
-    /// E_μν,s(r) for every slab, pair type and r bin (flat, `g_index` layout, N slots 0).
-    fn expected_counts(&self, h: &Histogram, means: &[f64]) -> Vec<f64> {
+    /// E_μν,s(r) for every slab that `wanted`, pair type and r bin (flat, `g_index` layout;
+    /// the N slots and the slabs not wanted hold 0).
+    fn expected_counts(
+        &self,
+        h: &Histogram,
+        means: &[f64],
+        wanted: impl Fn(usize) -> bool,
+    ) -> Vec<f64> {
         let mut e = vec![0.0; h.n_slabs * (3 * h.n_r + 2)];
         let dz = self.profile.bin;
         let sin: Vec<f64> = (0..N_THETA)
@@ -381,7 +396,7 @@ impl PairObserver {
         // The r dependence is smooth: evaluate the angular-slab integral every few bins
         // (every 0.1σ at most) and interpolate linearly.
         let step = ((0.1 * self.sigma / h.dr).floor() as usize).max(1);
-        for s in 0..h.n_slabs {
+        for s in (0..h.n_slabs).filter(|&s| wanted(s)) {
             let (z0, z1) = (s as f64 * h.slab, (s + 1) as f64 * h.slab);
             let n_z = ((z1 - z0) / dz).round().max(1.0) as usize;
             let integral = |r: f64, mu: usize, nu: usize| {
@@ -431,19 +446,18 @@ impl PairObserver {
         &self,
         h: &Histogram,
         series: &BlockSeries,
+        rs: &Resamples,
         expected: &[f64],
     ) -> Option<PairCorrelation> {
-        let groups = series.default_groups().min(series.n_blocks());
-        let rs = series.resamples(groups)?;
         let sigma = self.sigma;
         let area = self.width * h.slab;
         let mut slabs = Vec::new();
         let pairs = [(0, 0), (0, 1), (1, 1)];
         for s in 0..h.n_slabs {
-            let n_s = [rs.full[n_index(h, s, 0)], rs.full[n_index(h, s, 1)]];
-            if n_s[0] + n_s[1] < 1e-9 {
+            if !occupied(h, rs, s) {
                 continue;
             }
+            let n_s = [rs.full[n_index(h, s, 0)], rs.full[n_index(h, s, 1)]];
             let mut g = vec![(vec![], vec![]); 3];
             let mut paper = vec![vec![]; 3];
             for (p, &(mu, nu)) in pairs.iter().enumerate() {
