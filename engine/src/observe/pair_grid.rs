@@ -142,9 +142,9 @@ impl Grid {
 
     /// Calls `sink.pair(a, b, r, z_mid)` once for every unordered pair closer than r_cut:
     /// a, b are positions in the grid's order (see [`Grid::members`]), r their distance
-    /// and z_mid the height of their midpoint (wrapped into a periodic box). Pairs come disk by disk
-    /// (a in the grid's order), each disk's partners b > a in its own row of cells and all
-    /// its partners in the rows above.
+    /// and z_mid the height of their midpoint (wrapped into a periodic box). Pairs come
+    /// disk by disk (a in the grid's order): a's partners after it in its own row of
+    /// cells, then those in the rows above.
     pub(super) fn for_pairs(
         &self,
         r_cut: f64,

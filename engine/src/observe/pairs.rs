@@ -1,6 +1,7 @@
 //! Pair observables (paper sections IV–V): g_μν(r) by slab with contact values χ_μν,
 //! radial temperatures T_μν(r) and the excess mass δm. One pass over the pairs closer than
-//! the largest r asked for, found with a cell grid built per sample (neighbours only).
+//! the largest r asked for, found with a cell grid built per sample (neighbours only,
+//! `observe/pair_grid.rs`).
 //!
 //! - A pair belongs to the slab holding its midpoint (slabs of height `slab` from z = 0;
 //!   a periodic box is one slab). Separations are minimum images (periodic in x).
