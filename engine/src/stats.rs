@@ -1329,13 +1329,14 @@ mod tests {
         let dim = 3 * CHUNK + 5;
         let mut s = BlockSeries::new(dim, 64);
         let mut r = rng(12);
-        // Few blocks (fewer than MIN_BLOCKS_FOR_TEST) and many (merged, power-of-two size).
+        // Checked after 6 samples (fewer blocks than MIN_BLOCKS_FOR_TEST), 41 (unmerged)
+        // and 3000 (merged, blocks of 64 samples).
         for n in 0..3000 {
             let sample: Vec<f64> = (0..dim)
                 .map(|c| if c < CHUNK { r.random::<f64>() } else { 0.0 })
                 .collect();
             s.push(&sample);
-            if n != 40 && n != 2999 {
+            if ![5, 40, 2999].contains(&n) {
                 continue;
             }
             let full = |c: usize| {
