@@ -1,6 +1,6 @@
 //! The whole paper (issue 6, item 6): `studies/paper.toml` submitted to a scratch database
 //! by this binary with the local backend on every core, timed; total core-hours from the
-//! runs' CPU times. It takes about 20 minutes on a 2-core machine, so `study bench` runs it
+//! runs' CPU times. It takes 20–25 minutes on a 2-core machine, so `study bench` runs it
 //! only when asked (`--only paper`).
 
 use crate::error::Failure;
