@@ -186,20 +186,20 @@ impl Grid {
             });
             for cx in 0..nx {
                 let c = cz * nx + cx;
+                let (lo, hi) = (cx as isize - reach_i, cx as isize + reach_i);
                 for a in self.start[c] as usize..self.start[c + 1] as usize {
                     // Half of the neighbours: the disks after a in its own cell and the
                     // `reach` cells to its right, and the 2·reach + 1 cells centred on its
                     // column in each row above. Each run of cells of one row is one
                     // contiguous range of disks (split where it wraps across the edge).
                     pass.n_hits = 0;
-                    let own_row = self.runs(cz, cx as isize, cx as isize + reach_i, width);
+                    let own_row = self.runs(cz, cx as isize, hi, width);
                     for (i, (cells, sx)) in own_row.enumerate() {
                         // The first run starts at a's own cell (it cannot wrap: cx ≥ 0).
                         let first = if i == 0 { a + 1 } else { cells.start };
                         pass.collect(a, first..cells.end, sx, 0.0);
                     }
                     for (oz, sz) in rows_above.clone() {
-                        let (lo, hi) = (cx as isize - reach_i, cx as isize + reach_i);
                         for (cells, sx) in self.runs(oz, lo, hi, width) {
                             pass.collect(a, cells, sx, sz);
                         }

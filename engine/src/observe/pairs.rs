@@ -258,10 +258,11 @@ impl Observable for PairObserver {
         if let Some((h, series)) = &self.g {
             self.scratch_g.clear();
             self.scratch_g.resize(series.dim(), 0.0);
+            // Disks by the slab of their centre, binned as the pairs' midpoints are.
+            let inv_slab = 1.0 / h.slab;
             for d in f.disks {
-                let s = d.z / h.slab; // ⌊s⌋ = s as usize for s ≥ 0
-                if s >= 0.0 && (s as usize) < h.n_slabs {
-                    self.scratch_g[n_index(h, s as usize, d.species as usize)] += 1.0;
+                if let Some(s) = h.slab_of(d.z, inv_slab) {
+                    self.scratch_g[n_index(h, s, d.species as usize)] += 1.0;
                 }
             }
         }
