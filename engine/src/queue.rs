@@ -11,8 +11,18 @@
 /// nor NaN (they are at or after the current local time, which the clock keeps ≥ 0), and
 /// for such floats the bit patterns order as the values do; so the smaller key is the
 /// earlier time, and on equal times the lower index, in one integer comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-struct Node(u128);
+///
+/// The key is kept as two 64-bit words rather than one `u128` so that the walk up the tree
+/// can take the earlier node by two conditional moves: LLVM turns a select of a `u128` into
+/// a branch (even through `select_unpredictable`), and which side wins is as good as random.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(C, align(16))]
+struct Node {
+    /// Low 64 bits of the key: the time's low 32 bits above the leaf index.
+    lo: u64,
+    /// High 64 bits of the key: the time's high 32 bits.
+    hi: u64,
+}
 
 impl Node {
     #[inline]
@@ -21,18 +31,52 @@ impl Node {
             time >= 0.0 && time.is_sign_positive(),
             "event times are ≥ +0, not {time}"
         );
-        Node(u128::from(time.to_bits()) << 32 | leaf as u128)
+        let bits = time.to_bits();
+        Node {
+            lo: bits << 32 | leaf as u64,
+            hi: bits >> 32,
+        }
+    }
+
+    /// The key as one integer: the smaller key is the earlier event.
+    #[inline(always)]
+    fn key(self) -> u128 {
+        u128::from(self.hi) << 64 | u128::from(self.lo)
+    }
+
+    /// The earlier of two nodes (on equal times the lower leaf), without a branch.
+    #[inline(always)]
+    fn earlier(self, other: Node) -> Node {
+        let mask = opaque(u64::from(other.key() < self.key()).wrapping_neg());
+        Node {
+            lo: self.lo ^ ((self.lo ^ other.lo) & mask),
+            hi: self.hi ^ ((self.hi ^ other.hi) & mask),
+        }
     }
 
     #[inline]
     fn time(self) -> f64 {
-        f64::from_bits((self.0 >> 32) as u64)
+        f64::from_bits(self.hi << 32 | self.lo >> 32)
     }
 
     #[inline]
     fn leaf(self) -> usize {
-        self.0 as u32 as usize
+        self.lo as u32 as usize
     }
+}
+
+/// `x` unchanged, passed through an empty `asm!` block that keeps it in a register. LLVM
+/// cannot see through it that `x` is a comparison's all-ones-or-zero mask, so it cannot
+/// rewrite the blend in [`Node::earlier`] into a select, which its x86 back end turns into
+/// a branch on the critical path of the walk up the tree. No instruction is emitted.
+#[inline(always)]
+fn opaque(mut x: u64) -> u64 {
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    // SAFETY: the template is a comment; it reads and writes only the register holding x.
+    unsafe {
+        std::arch::asm!("/* {0} */", inout(reg) x, options(pure, nomem, nostack, preserves_flags));
+    }
+    x
 }
 
 /// Tournament tree of event times.
@@ -74,15 +118,15 @@ impl EventTree {
 
     fn rebuild(&mut self) {
         for k in (1..self.leaves).rev() {
-            self.nodes[k] = self.nodes[2 * k].min(self.nodes[2 * k + 1]);
+            self.nodes[k] = self.nodes[2 * k].earlier(self.nodes[2 * k + 1]);
         }
     }
 
     /// Sets leaf i's time and restores the tree along its path to the root. Each level
-    /// reads the sibling, whose address does not depend on the comparisons below, and
-    /// takes the winner by its index, `k ^ (sibling < node k)`, then loads it: which side
-    /// wins is as good as random, and LLVM turns any select of the key into a branch
-    /// (even through `select_unpredictable`), so the choice is made in the address.
+    /// reads the sibling, whose address does not depend on the comparisons below, and keeps
+    /// the earlier of it and the node carried up, without a branch: which side wins is as
+    /// good as random. (Until stop 14 the winner was chosen by its index,
+    /// `nodes[k ^ (sibling < cur)]`, which put a dependent load on every level's path.)
     #[inline]
     pub fn set(&mut self, i: usize, t: f64) {
         let nodes = &mut self.nodes[..];
@@ -95,13 +139,13 @@ impl EventTree {
         let mut cur = new;
         if all_the_way {
             while k > 1 {
-                cur = nodes[k ^ usize::from(nodes[k ^ 1] < cur)];
+                cur = cur.earlier(nodes[k ^ 1]);
                 k >>= 1;
                 nodes[k] = cur;
             }
         } else {
             while k > 1 {
-                cur = nodes[k ^ usize::from(nodes[k ^ 1] < cur)];
+                cur = cur.earlier(nodes[k ^ 1]);
                 k >>= 1;
                 let old = &mut nodes[k];
                 // Same winner, and not the leaf that changed: its time is unchanged too,
