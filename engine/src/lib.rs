@@ -10,6 +10,7 @@
 //! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop;
 //!   [`watchdog`]: stops a collapsing run instead of letting it spin; [`hugepages`]: the
 //!   large arrays on 2 MiB pages.
+//! - [`branchless`]: selects the compiler cannot turn into branches.
 //! - [`stats`]: time averages with blocking errors; [`observe`]: the observables.
 //! - [`run`]: the driver of one run (sampling grid, checkpoints); [`results`]: its output;
 //!   [`regime`]: warnings where a run left the regime the model describes.
@@ -17,6 +18,7 @@
 // `!(x < y)` is used on purpose: a NaN must fail every such check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod branchless;
 pub mod cells;
 pub mod collide;
 pub mod disks;

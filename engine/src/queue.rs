@@ -6,6 +6,8 @@
 //! most log₂N comparisons, usually far fewer: the walk stops where the winner is unchanged.
 //! Ties break towards the lower index, so the order is deterministic.
 
+use crate::branchless;
+
 /// A node of the tree: the earliest time in its subtree and the leaf holding it, packed
 /// into one integer key, time bits above the leaf index. Event times are never negative
 /// nor NaN (they are at or after the current local time, which the clock keeps ≥ 0), and
@@ -13,8 +15,8 @@
 /// earlier time, and on equal times the lower index, in one integer comparison.
 ///
 /// The key is kept as two 64-bit words rather than one `u128` so that the walk up the tree
-/// can take the earlier node by two conditional moves: LLVM turns a select of a `u128` into
-/// a branch (even through `select_unpredictable`), and which side wins is as good as random.
+/// can take the earlier node by two branch-free blends ([`branchless`]): LLVM turns a select
+/// of a `u128` into a branch, and which side wins is as good as random.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(C, align(16))]
 struct Node {
@@ -47,10 +49,10 @@ impl Node {
     /// The earlier of two nodes (on equal times the lower leaf), without a branch.
     #[inline(always)]
     fn earlier(self, other: Node) -> Node {
-        let mask = opaque(u64::from(other.key() < self.key()).wrapping_neg());
+        let other_first = other.key() < self.key();
         Node {
-            lo: self.lo ^ ((self.lo ^ other.lo) & mask),
-            hi: self.hi ^ ((self.hi ^ other.hi) & mask),
+            lo: branchless::word(other_first, other.lo, self.lo),
+            hi: branchless::word(other_first, other.hi, self.hi),
         }
     }
 
@@ -63,20 +65,6 @@ impl Node {
     fn leaf(self) -> usize {
         self.lo as u32 as usize
     }
-}
-
-/// `x` unchanged, passed through an empty `asm!` block that keeps it in a register. LLVM
-/// cannot see through it that `x` is a comparison's all-ones-or-zero mask, so it cannot
-/// rewrite the blend in [`Node::earlier`] into a select, which its x86 back end turns into
-/// a branch on the critical path of the walk up the tree. No instruction is emitted.
-#[inline(always)]
-fn opaque(mut x: u64) -> u64 {
-    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
-    // SAFETY: the template is a comment; it reads and writes only the register holding x.
-    unsafe {
-        std::arch::asm!("/* {0} */", inout(reg) x, options(pure, nomem, nostack, preserves_flags));
-    }
-    x
 }
 
 /// Tournament tree of event times.
