@@ -21,6 +21,14 @@ pub const NONE: u32 = u32::MAX;
 /// Slots are copied in chunks of this many: a cell's capacity is a multiple of it.
 const CHUNK: usize = 4;
 
+/// The `CHUNK` slots from `base` (a cell's first slots).
+#[inline]
+fn chunk(slots: &mut [u32], base: usize) -> &mut [u32; CHUNK] {
+    (&mut slots[base..base + CHUNK])
+        .try_into()
+        .expect("the slice has CHUNK slots")
+}
+
 /// Cell geometry and membership.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(into = "CellLists", from = "CellLists")]
@@ -225,8 +233,17 @@ impl Cells {
             self.grow_capacity();
         }
         let base = c * self.cap;
-        self.slots.copy_within(base..base + n, base + 1);
-        self.slots[base] = i as u32;
+        if n < CHUNK {
+            // The usual case, in one fixed-size window (no call to memmove): the members
+            // move up one slot and the last slot, unused, is dropped.
+            let w = chunk(&mut self.slots, base);
+            let old = *w;
+            w[0] = i as u32;
+            w[1..].copy_from_slice(&old[..CHUNK - 1]);
+        } else {
+            self.slots.copy_within(base..base + n, base + 1);
+            self.slots[base] = i as u32;
+        }
         self.count[c] += 1;
         self.coords[i] = [col as u32, row as u32];
     }
@@ -240,8 +257,19 @@ impl Cells {
             .iter()
             .position(|&j| j as usize == i)
             .expect("a disk is in the cell it is filed under");
-        self.slots.copy_within(base + k + 1..base + n, base + k);
-        self.slots[base + n - 1] = NONE;
+        if n <= CHUNK {
+            // The usual case, in one fixed-size window: the members after k move down one
+            // slot, and the freed last slot is marked empty.
+            let w = chunk(&mut self.slots, base);
+            let old = *w;
+            for m in 0..CHUNK - 1 {
+                w[m] = if m < k { old[m] } else { old[m + 1] };
+            }
+            w[CHUNK - 1] = NONE;
+        } else {
+            self.slots.copy_within(base + k + 1..base + n, base + k);
+            self.slots[base + n - 1] = NONE;
+        }
         self.count[c] -= 1;
         self.coords[i] = [NONE; 2];
     }
@@ -417,5 +445,55 @@ mod tests {
         cells.for_neighbours(4, 20, |j| seen.push(j));
         assert_eq!(seen, vec![0, 4]);
         assert_eq!(order(&cells), expected[..expected.len() - 1]);
+    }
+
+    #[test]
+    fn random_moves_keep_every_cell_newest_first() {
+        use rand::{RngExt, SeedableRng};
+        // A reference model (one vector per cell, newest first) against the slots, through
+        // random insertions, removals and moves, in cells that stay under CHUNK disks, fill
+        // up, and grow past it (the fixed-window and the general paths).
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let (n, nx, nz) = (40, 3, 3);
+        let mut cells = Cells::new(n, 1.0, nx as f64, Some(nz as f64));
+        let mut model: Vec<Vec<usize>> = vec![vec![]; nx * nz];
+        let mut home: Vec<Option<usize>> = vec![None; n];
+        for step in 0..20_000 {
+            let i = rng.random_range(0..n);
+            // Mostly into the first two cells, so they fill up beyond CHUNK now and then.
+            let c = if rng.random_bool(0.5) {
+                rng.random_range(0..2)
+            } else {
+                rng.random_range(0..nx * nz)
+            };
+            match home[i] {
+                Some(old) if rng.random_bool(0.3) => {
+                    cells.remove(i);
+                    model[old].retain(|&j| j != i);
+                    home[i] = None;
+                }
+                Some(old) => {
+                    cells.move_to(i, c % nx, c / nx);
+                    model[old].retain(|&j| j != i);
+                    model[c].insert(0, i);
+                    home[i] = Some(c);
+                }
+                None => {
+                    cells.insert(i, c % nx, c / nx);
+                    model[c].insert(0, i);
+                    home[i] = Some(c);
+                }
+            }
+            if step % 97 == 0 || step > 19_900 {
+                for (k, members) in model.iter().enumerate() {
+                    let got: Vec<usize> = cells.members(k).iter().map(|&j| j as usize).collect();
+                    assert_eq!(&got, members, "cell {k} after step {step}");
+                    // Unused slots stay empty.
+                    let run = &cells.slots[k * cells.cap..(k + 1) * cells.cap];
+                    assert!(run[members.len()..].iter().all(|&j| j == NONE));
+                }
+            }
+        }
+        assert!(cells.cap > CHUNK, "the test should have grown the cells");
     }
 }
