@@ -169,7 +169,9 @@ impl Floor {
 fn half_period(t: f64, period: f64) -> (f64, f64) {
     let half = 0.5 * period;
     let k = (t / half).floor();
-    let sign = if k.rem_euclid(2.0) == 0.0 { 1.0 } else { -1.0 };
+    // The parity of the whole number k (|k| < 2⁶³, so the cast is exact), without the libm
+    // `fmod` that `k.rem_euclid(2.0)` calls.
+    let sign = if (k as i64) & 1 == 0 { 1.0 } else { -1.0 };
     (sign, k * half)
 }
 
@@ -414,6 +416,18 @@ fn bracketed_root(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn half_period_parity_matches_the_remainder() {
+        let period = 2.0 * std::f64::consts::PI / 100.0;
+        for k in -2000..2000 {
+            let t = (f64::from(k) + 0.37) * 0.5 * period;
+            let (sign, start) = half_period(t, period);
+            let q = (t / (0.5 * period)).floor();
+            let expected = if q.rem_euclid(2.0) == 0.0 { 1.0 } else { -1.0 };
+            assert_eq!((sign, start), (expected, q * 0.5 * period), "t = {t}");
+        }
+    }
 
     fn biparabolic() -> Floor {
         Floor::Biparabolic {
