@@ -326,14 +326,25 @@ impl Cells {
         }
         let (block, cells) = self.block(col, row);
         let mut n = 0;
-        for &c in &block[..cells] {
-            // ≤ 8·cap disks before the last cell: the copy always fits.
-            let base = c * cap;
-            for k in (0..cap).step_by(CHUNK) {
-                let from = base + k;
-                buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
+        // ≤ 8·cap disks before the last cell: every copy fits.
+        if cap == CHUNK {
+            // The usual capacity: one fixed-size copy per cell, no inner loop.
+            for &c in &block[..cells] {
+                let from: &[u32; CHUNK] = self.slots[c * CHUNK..][..CHUNK]
+                    .try_into()
+                    .expect("CHUNK slots");
+                buf[n..][..CHUNK].copy_from_slice(from);
+                n += self.count[c] as usize;
             }
-            n += self.count[c] as usize;
+        } else {
+            for &c in &block[..cells] {
+                let base = c * cap;
+                for k in (0..cap).step_by(CHUNK) {
+                    let from = base + k;
+                    buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
+                }
+                n += self.count[c] as usize;
+            }
         }
         &buf[..n]
     }
