@@ -2,6 +2,7 @@
 //! unordered pair of disks closer than r_cut by comparing each cell with the cells up to
 //! [`REACH`] away (neighbours only, not all pairs).
 
+use super::pairs::T_SUMS;
 use crate::sim::{DiskView, minimum_image};
 
 /// A cell grid for the pair pass, rebuilt each sample: cells at least r_cut/[`REACH`] wide
@@ -27,18 +28,19 @@ pub(super) struct Grid {
     zs: Vec<f64>,
     /// What the observers read of each disk, in the same order (see [`Member`]).
     members: Vec<Member>,
+    /// Each disk's species, in the same order.
+    species: Vec<u8>,
 }
 
-/// A disk as the pair observers read it, stored in the grid's cell order beside its
+/// A disk as the radial temperatures read it, stored in the grid's cell order beside its
 /// position: the pair pass then reads consecutive memory instead of the disks by index,
 /// and |v|² is computed once per disk rather than once per pair.
 #[derive(Debug, Default, Clone, Copy)]
 pub(super) struct Member {
-    pub vx: f64,
-    pub vz: f64,
-    /// vₓ² + v_z², summed in that order.
-    pub v2: f64,
-    pub species: u8,
+    /// What the disk adds to the sums of a radial-temperature bin, in their order
+    /// ([`T_SUMS`]): [1, vₓ, v_z, vₓ² + v_z²]. One array, so that a pair adds it with
+    /// two-wide vector additions, each sum still added to on its own.
+    pub sums: [f64; T_SUMS],
 }
 
 /// Cells of the pair grid per r_cut (see [`Grid`]).
@@ -121,17 +123,22 @@ impl Grid {
         self.members.extend(self.order.iter().map(|&i| {
             let d = &disks[i as usize];
             Member {
-                vx: d.vx,
-                vz: d.vz,
-                v2: d.vx * d.vx + d.vz * d.vz,
-                species: d.species,
+                sums: [1.0, d.vx, d.vz, d.vx * d.vx + d.vz * d.vz],
             }
         }));
+        self.species.clear();
+        self.species
+            .extend(self.order.iter().map(|&i| disks[i as usize].species));
     }
 
     /// The disks in the grid's order: position `a` of [`Grid::for_pairs`] is `members()[a]`.
     pub(super) fn members(&self) -> &[Member] {
         &self.members
+    }
+
+    /// The disks' species in the grid's order (as [`Grid::members`]).
+    pub(super) fn species(&self) -> &[u8] {
+        &self.species
     }
 
     /// The index, among the disks the grid was built from, of the disk at position `a`.
@@ -374,8 +381,9 @@ mod tests {
                     let key = (i.min(j), i.max(j));
                     for (p, k) in [(a, i), (b, j)] {
                         let (m, d) = (grid.members()[p], disks[k]);
-                        assert_eq!((m.vx, m.vz, m.species), (d.vx, d.vz, d.species));
-                        assert_eq!(m.v2, d.vx * d.vx + d.vz * d.vz);
+                        let v2 = d.vx * d.vx + d.vz * d.vz;
+                        assert_eq!(m.sums, [1.0, d.vx, d.vz, v2]);
+                        assert_eq!(grid.species()[p], d.species);
                     }
                     assert!(seen.insert(key, r).is_none(), "pair visited twice");
                 }),

@@ -43,7 +43,7 @@ const NORM_BIN: f64 = 0.25;
 /// Angles in the normalisation integral over directions.
 const N_THETA: usize = 32;
 /// Radial-temperature sums per (slab, μν, r): N, Σvₓ, Σv_z, Σ|v|².
-const T_SUMS: usize = 4;
+pub(super) const T_SUMS: usize = 4;
 
 /// A histogram in r by slab: geometry only.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -206,6 +206,7 @@ struct Tally<'a> {
     inv_g: (f64, f64),
     inv_t: (f64, f64),
     members: &'a [Member],
+    species: &'a [u8],
     sg: &'a mut [f64],
     st: &'a mut [f64],
 }
@@ -216,12 +217,12 @@ impl PairSink for Tally<'_> {
     /// Inlined into the pair loop (a call per pair would cost its spills and its latency).
     #[inline(always)]
     fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
-        let (ma, mb) = (&self.members[a], &self.members[b]);
+        let (sa, sb) = (self.species[a], self.species[b]);
         let slab_g = self.g.and_then(|h| h.slab_of(z_mid, self.inv_g.0));
         if let (Some(h), Some(s)) = (self.g, slab_g)
             && let Some(k) = h.bin_of(r, self.sigma, self.inv_g.1)
         {
-            self.sg[g_index(h, s, (ma.species + mb.species) as usize, k)] += 1.0;
+            self.sg[g_index(h, s, (sa + sb) as usize, k)] += 1.0;
         }
         if let Some(h) = self.t
             && let Some(s) = if self.shared_slabs {
@@ -231,16 +232,14 @@ impl PairSink for Tally<'_> {
             }
             && let Some(k) = h.bin_of(r, self.sigma, self.inv_t.1)
         {
-            for (m, other) in [(ma, mb), (mb, ma)] {
-                let combo = 2 * m.species as usize + other.species as usize;
-                let c = t_index(h, s, combo, k, 0);
+            for (m, mu, nu) in [(a, sa, sb), (b, sb, sa)] {
+                let c = t_index(h, s, 2 * mu as usize + nu as usize, k, 0);
                 let sums: &mut [f64; T_SUMS] = (&mut self.st[c..c + T_SUMS])
                     .try_into()
                     .expect("T_SUMS slots");
-                sums[0] += 1.0;
-                sums[1] += m.vx;
-                sums[2] += m.vz;
-                sums[3] += m.v2;
+                for (sum, v) in sums.iter_mut().zip(self.members[m].sums) {
+                    *sum += v;
+                }
             }
         }
     }
@@ -283,6 +282,7 @@ impl Observable for PairObserver {
             inv_g: g.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
             inv_t: t.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
             members: self.grid.members(),
+            species: self.grid.species(),
             sg: &mut self.scratch_g,
             st: &mut self.scratch_t,
         };
