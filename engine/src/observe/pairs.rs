@@ -232,14 +232,23 @@ impl PairSink for Tally<'_> {
             }
             && let Some(k) = h.bin_of(r, self.sigma, self.inv_t.1)
         {
-            for (m, mu, nu) in [(a, sa, sb), (b, sb, sa)] {
-                let c = t_index(h, s, 2 * mu as usize + nu as usize, k, 0);
+            let (va, vb) = (self.members[a].sums, self.members[b].sums);
+            let mut add = |combo: usize, v: [f64; T_SUMS]| {
+                let c = t_index(h, s, combo, k, 0);
                 let sums: &mut [f64; T_SUMS] = (&mut self.st[c..c + T_SUMS])
                     .try_into()
                     .expect("T_SUMS slots");
-                for (sum, v) in sums.iter_mut().zip(self.members[m].sums) {
+                for (sum, v) in sums.iter_mut().zip(v) {
                     *sum += v;
                 }
+            };
+            if sa == sb {
+                // Both disks add to the same sums (μ = ν): their sum at once, so the second
+                // addition does not wait for the first one's store.
+                add(3 * sa as usize, std::array::from_fn(|q| va[q] + vb[q]));
+            } else {
+                add(2 * sa as usize + sb as usize, va);
+                add(2 * sb as usize + sa as usize, vb);
             }
         }
     }
