@@ -19,7 +19,6 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod branchless;
-pub mod calendar;
 pub mod cells;
 pub mod collide;
 pub mod disks;

@@ -7,7 +7,6 @@
 //! is exact: the true next collision of a pair is always held by whichever of the two
 //! disks was predicted last (or is found when that disk's stale event is popped earlier).
 
-use crate::calendar::Calendar as EventTree;
 use crate::cells::{Cells, NONE};
 use crate::collide::{self, Remedy, Rules};
 use crate::disks::Disk;
@@ -15,6 +14,7 @@ use crate::floor::Floor;
 use crate::hugepages;
 use crate::init;
 use crate::predict::{self, Wall};
+use crate::queue::EventTree;
 use crate::spec::RunSpec;
 use crate::watchdog::{self, Watchdog};
 use serde::{Deserialize, Serialize};
@@ -293,7 +293,6 @@ impl Simulation {
         for i in 0..n {
             sim.predict(i, false)?;
         }
-        sim.queue.refile();
         Ok(sim)
     }
 
