@@ -669,3 +669,85 @@ fn contact_value(
         tau_int: None,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{DiskView, Tallies, minimum_image};
+    use rand::{RngExt, SeedableRng};
+
+    /// T_μν(r) against a direct count over ordered pairs: random frames of A and B disks
+    /// (unequal masses) in one slab of an open box, the sums N, Σvₓ, Σv_z, Σ|v|² of μ disks
+    /// at distance r from a ν disk accumulated pair by pair, then
+    /// T = m_μ (Σ|v|²/N − (Σvₓ/N)² − (Σv_z/N)²)/2 for every combination and bin.
+    #[test]
+    fn radial_temperatures_match_a_direct_count() {
+        let spec = RunSpec::from_toml_str(
+            "[system]\nn_total = 60\nn_b = 20\nmass_b = 2.5\nwidth = 12.0\n\
+             [observables]\nradial_temperature = { slab = 10.0, r_max = 3.0, dr = 0.5 }\n",
+        )
+        .expect("a valid spec");
+        let (sigma, width, masses) = (1.0, 12.0, [1.0, 2.5]);
+        let mut obs = PairObserver::new(&spec).expect("a pair observable");
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let h = obs.t.as_ref().expect("radial temperatures").0.clone();
+        // Reference sums per (μ, ν, bin): N, Σvₓ, Σv_z, Σ|v|².
+        let mut reference = vec![[0.0f64; 4]; 4 * h.n_r];
+        let tallies = Tallies::default();
+        for sample in 0..64 {
+            let disks: Vec<DiskView> = (0..60)
+                .map(|i| DiskView {
+                    x: rng.random::<f64>() * width,
+                    z: 0.5 + rng.random::<f64>() * 9.0,
+                    vx: rng.random::<f64>() * 2.0 - 1.0 + 0.3 * f64::from(u8::from(i < 20)),
+                    vz: rng.random::<f64>() * 2.0 - 1.0,
+                    species: u8::from(i < 20),
+                })
+                .collect();
+            for (i, di) in disks.iter().enumerate() {
+                for (j, dj) in disks.iter().enumerate() {
+                    let dx = minimum_image(dj.x - di.x, width);
+                    let r = dx.hypot(dj.z - di.z);
+                    if i == j || r >= h.r_max {
+                        continue;
+                    }
+                    // Disk i (μ) around disk j (ν).
+                    let k = (((r - sigma) / h.dr).max(0.0) as usize).min(h.n_r - 1);
+                    let combo = 2 * di.species as usize + dj.species as usize;
+                    let sums = &mut reference[combo * h.n_r + k];
+                    sums[0] += 1.0;
+                    sums[1] += di.vx;
+                    sums[2] += di.vz;
+                    sums[3] += di.vx * di.vx + di.vz * di.vz;
+                }
+            }
+            obs.sample(&Frame {
+                t: sample as f64,
+                dt: 1.0,
+                disks: &disks,
+                tallies: &tallies,
+            });
+        }
+        let (h, series) = obs.t.as_ref().expect("radial temperatures");
+        let report = obs.radial_report(h, series).expect("a report");
+        let slab = &report.slabs[0];
+        assert_eq!(slab.index, 0);
+        let mut checked = 0;
+        for (combo, got) in [&slab.t_aa, &slab.t_ab, &slab.t_ba, &slab.t_bb]
+            .into_iter()
+            .enumerate()
+        {
+            for k in 0..h.n_r {
+                let [n, sx, sz, s2] = reference[combo * h.n_r + k];
+                let want = 0.5 * masses[combo / 2] * (s2 / n - (sx / n).powi(2) - (sz / n).powi(2));
+                let got = got[k].expect("every bin holds pairs");
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs(),
+                    "combination {combo}, bin {k}: {got} against {want}"
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4 * h.n_r);
+    }
+}
