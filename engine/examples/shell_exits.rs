@@ -62,8 +62,8 @@ fn main() {
         if look % LENGTH_EVERY == 0 {
             length_looks += 1;
             for (i, di) in disks.iter().enumerate() {
-                // The disks the engine's 3 × 3 cells of side ≥ σ would offer: approximated
-                // by those within a square of 1.5 cells each way, as the cells are ≥ σ wide.
+                // About what the engine's 3 × 3 cells (side σ here: L_x = 50σ) offer: the
+                // disks within ±1.5σ, a square of the same area centred on the disk.
                 for dj in disks.iter().skip(i + 1) {
                     let dx = minimum_image(dj.x - di.x, width);
                     let dz = dj.z - di.z;
