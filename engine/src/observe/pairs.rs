@@ -677,30 +677,33 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     /// T_μν(r) against a direct count over ordered pairs: random frames of A and B disks
-    /// (unequal masses) in one slab of an open box, the sums N, Σvₓ, Σv_z, Σ|v|² of μ disks
-    /// at distance r from a ν disk accumulated pair by pair, then
-    /// T = m_μ (Σ|v|²/N − (Σvₓ/N)² − (Σv_z/N)²)/2 for every combination and bin.
+    /// (unequal masses) in two slabs of an open box, with g(r) asked for on the same slabs
+    /// (the default, where the slab is found once per pair). The sums N, Σvₓ, Σv_z, Σ|v|² of μ
+    /// disks at distance r from a ν disk, the pair in the slab of its midpoint, are accumulated
+    /// pair by pair; each sum's mean per sample is compared, and then
+    /// T = m_μ (Σ|v|²/N − (Σvₓ/N)² − (Σv_z/N)²)/2 for every slab, combination and bin.
     #[test]
     fn radial_temperatures_match_a_direct_count() {
         let spec = RunSpec::from_toml_str(
             "[system]\nn_total = 60\nn_b = 20\nmass_b = 2.5\nwidth = 12.0\n\
-             [observables]\nradial_temperature = { slab = 10.0, r_max = 3.0, dr = 0.5 }\n",
+             [observables]\npair_correlation = { slab = 5.0, r_max = 3.0, dr = 0.5 }\n\
+             radial_temperature = { slab = 5.0, r_max = 3.0, dr = 0.5 }\n",
         )
         .expect("a valid spec");
-        let (sigma, width, masses) = (1.0, 12.0, [1.0, 2.5]);
+        let (sigma, width, masses, samples) = (1.0, 12.0, [1.0, 2.5], 64);
         let mut obs = PairObserver::new(&spec).expect("a pair observable");
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
         let h = obs.t.as_ref().expect("radial temperatures").0.clone();
-        // Reference sums per (μ, ν, bin): N, Σvₓ, Σv_z, Σ|v|².
-        let mut reference = vec![[0.0f64; 4]; 4 * h.n_r];
+        // Reference sums per (slab, μν, bin): N, Σvₓ, Σv_z, Σ|v|².
+        let mut reference = vec![[0.0f64; T_SUMS]; 2 * 4 * h.n_r];
         let tallies = Tallies::default();
-        for sample in 0..64 {
+        for sample in 0..samples {
             let disks: Vec<DiskView> = (0..60)
                 .map(|i| DiskView {
                     x: rng.random::<f64>() * width,
                     z: 0.5 + rng.random::<f64>() * 9.0,
                     vx: rng.random::<f64>() * 2.0 - 1.0 + 0.3 * f64::from(u8::from(i < 20)),
-                    vz: rng.random::<f64>() * 2.0 - 1.0,
+                    vz: rng.random::<f64>() * 2.0 - 1.5,
                     species: u8::from(i < 20),
                 })
                 .collect();
@@ -711,10 +714,11 @@ mod tests {
                     if i == j || r >= h.r_max {
                         continue;
                     }
-                    // Disk i (μ) around disk j (ν).
+                    // Disk i (μ) around disk j (ν), in the slab of their midpoint.
+                    let slab = usize::from(0.5 * (di.z + dj.z) >= 5.0);
                     let k = (((r - sigma) / h.dr).max(0.0) as usize).min(h.n_r - 1);
                     let combo = 2 * di.species as usize + dj.species as usize;
-                    let sums = &mut reference[combo * h.n_r + k];
+                    let sums = &mut reference[(slab * 4 + combo) * h.n_r + k];
                     sums[0] += 1.0;
                     sums[1] += di.vx;
                     sums[2] += di.vz;
@@ -730,24 +734,37 @@ mod tests {
         }
         let (h, series) = obs.t.as_ref().expect("radial temperatures");
         let report = obs.radial_report(h, series).expect("a report");
-        let slab = &report.slabs[0];
-        assert_eq!(slab.index, 0);
+        assert_eq!(report.slabs.len(), 2);
         let mut checked = 0;
-        for (combo, got) in [&slab.t_aa, &slab.t_ab, &slab.t_ba, &slab.t_bb]
-            .into_iter()
-            .enumerate()
-        {
-            for k in 0..h.n_r {
-                let [n, sx, sz, s2] = reference[combo * h.n_r + k];
-                let want = 0.5 * masses[combo / 2] * (s2 / n - (sx / n).powi(2) - (sz / n).powi(2));
-                let got = got[k].expect("every bin holds pairs");
-                assert!(
-                    (got - want).abs() <= 1e-12 * want.abs(),
-                    "combination {combo}, bin {k}: {got} against {want}"
-                );
-                checked += 1;
+        for (s, slab) in report.slabs.iter().enumerate() {
+            assert_eq!(slab.index, s);
+            for (combo, got) in [&slab.t_aa, &slab.t_ab, &slab.t_ba, &slab.t_bb]
+                .into_iter()
+                .enumerate()
+            {
+                for k in 0..h.n_r {
+                    let want = reference[(s * 4 + combo) * h.n_r + k];
+                    for (q, w) in want.iter().enumerate() {
+                        let mean = series.mean(t_index(h, s, combo, k, q)).expect("a mean");
+                        let scale = want[0].max(want[3]);
+                        assert!(
+                            (mean * samples as f64 - w).abs() <= 1e-12 * scale,
+                            "slab {s}, combination {combo}, bin {k}, sum {q}: {mean} per sample \
+                             against {w} in all"
+                        );
+                    }
+                    let [n, sx, sz, s2] = want;
+                    let want =
+                        0.5 * masses[combo / 2] * (s2 / n - (sx / n).powi(2) - (sz / n).powi(2));
+                    let got = got[k].expect("every bin holds pairs");
+                    assert!(
+                        (got - want).abs() <= 1e-12 * want.abs(),
+                        "slab {s}, combination {combo}, bin {k}: {got} against {want}"
+                    );
+                    checked += 1;
+                }
             }
         }
-        assert_eq!(checked, 4 * h.n_r);
+        assert_eq!(checked, 2 * 4 * h.n_r);
     }
 }
