@@ -6,7 +6,8 @@
 //!
 //! `cargo run --release -p engine --example shell_exits -- [WARMUP] [DURATION] [DT]` runs the
 //! Fig. 1a bed (N = 680, N_B = 10, α_A = 0.98, α_B = 0.7, seed 1) for WARMUP time units
-//! (default 100), then DURATION more (default 100) looked at every DT (default 0.002). The
+//! (default 500, as the bench), then DURATION more (default 500) looked at every DT (default
+//! 0.001; time in the simulation's unit, with g = 0.15 σ per unit²). The
 //! shell exits are counted from these looks, so an excursion out of a shell and back within
 //! DT is missed: the counts are lower bounds, close ones for DT well below s/(2|v|).
 
@@ -24,7 +25,7 @@ fn main() {
         args.get(k)
             .map_or(default, |s| s.parse().expect("a number"))
     };
-    let (warmup, duration, dt) = (arg(0, 100.0), arg(1, 100.0), arg(2, 0.002));
+    let (warmup, duration, dt) = (arg(0, 500.0), arg(1, 500.0), arg(2, 0.001));
     let spec = RunSpec::from_toml_str(
         "[system]\nn_total = 680\nn_b = 10\nalpha_a = 0.98\nalpha_b = 0.7\n[run]\nseed = 1\n",
     )
