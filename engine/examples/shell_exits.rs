@@ -11,7 +11,7 @@
 //! shell exits are counted from these looks, so an excursion out of a shell and back within
 //! DT is missed: the counts are lower bounds, close ones for DT well below s/(2|v|).
 
-use engine::sim::{DiskView, Simulation};
+use engine::sim::{DiskView, Simulation, minimum_image};
 use engine::spec::RunSpec;
 
 /// Skins s (in σ) looked at.
@@ -108,9 +108,4 @@ fn main() {
             lengths[k] as f64 / looked
         );
     }
-}
-
-/// The periodic image of a difference nearest to zero.
-fn minimum_image(d: f64, period: f64) -> f64 {
-    d - period * (d / period).round()
 }

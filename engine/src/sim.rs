@@ -184,9 +184,10 @@ pub struct Simulation {
     watchdog: Watchdog,
 }
 
-/// The periodic image of a coordinate difference nearest to zero (period +∞: unchanged).
+/// The periodic image of a coordinate difference nearest to zero (period +∞: unchanged), for
+/// a difference within 1.5 periods (two coordinates in one period, or one period apart).
 #[inline]
-pub(crate) fn minimum_image(d: f64, period: f64) -> f64 {
+pub fn minimum_image(d: f64, period: f64) -> f64 {
     if d > 0.5 * period {
         d - period
     } else if d < -0.5 * period {
