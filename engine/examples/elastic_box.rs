@@ -2,9 +2,11 @@
 //! scaling case), without the orchestrator: quick to build, and short enough to run under
 //! `valgrind --tool=cachegrind` at N = 10⁶ (docs/bench/cache.md).
 //!
-//! `cargo run --release -p engine --example elastic_box -- N [WARMUP] [DURATION]` builds the
-//! box (seed 1), runs WARMUP time units (default 1), then DURATION more (default 1), and
-//! prints the cost per pair collision of the second stretch and the engine's bytes per disk.
+//! `cargo run --release -p engine --example elastic_box -- N [WARMUP] [DURATION] [on|off]`
+//! builds the box (seed 1), runs WARMUP time units (default 1), then DURATION more (default
+//! 1), and prints the cost per pair collision of the second stretch and the engine's bytes
+//! per disk. `on` or `off` forces looking one event ahead (by default on from
+//! `engine::sim::LOOKAHEAD_MIN_DISKS` disks); the trajectory is the same either way.
 
 use engine::sim::Simulation;
 use engine::spec::RunSpec;
@@ -21,6 +23,12 @@ fn main() {
     let spec = RunSpec::periodic_box(n, 0.5, 1.0);
     let start = Instant::now();
     let mut sim = Simulation::new(&spec).expect("a valid box");
+    match args.get(3).map(String::as_str) {
+        Some("on") => sim.set_lookahead(true),
+        Some("off") => sim.set_lookahead(false),
+        None => {}
+        Some(other) => panic!("the fourth argument is on or off, not {other}"),
+    }
     let built = start.elapsed().as_secs_f64();
     sim.advance_to(warmup).expect("no collapse");
     let c0 = sim.counters();

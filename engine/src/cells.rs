@@ -349,6 +349,23 @@ impl Cells {
         &buf[..n]
     }
 
+    /// Asks for the counts and slots of the 3×3 block around (col, row) to be brought into
+    /// the cache (a hint: nothing is read).
+    #[inline]
+    pub fn prefetch_block(&self, col: usize, row: usize) {
+        let (block, cells) = self.block(col, row);
+        for &c in &block[..cells] {
+            crate::prefetch::line(self.slots.as_ptr().wrapping_add(c * self.cap));
+            crate::prefetch::line(self.count.as_ptr().wrapping_add(c));
+        }
+    }
+
+    /// Asks for disk i's cell coordinates to be brought into the cache.
+    #[inline]
+    pub fn prefetch_coords(&self, i: usize) {
+        crate::prefetch::line(self.coords.as_ptr().wrapping_add(i));
+    }
+
     /// Calls `f` for every disk in the 3×3 block of cells around (col, row), in the order
     /// of [`Cells::gather`].
     pub fn for_neighbours(&self, col: usize, row: usize, mut f: impl FnMut(usize)) {

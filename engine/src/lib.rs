@@ -27,6 +27,7 @@ pub mod hugepages;
 pub mod init;
 pub mod observe;
 pub mod predict;
+pub mod prefetch;
 pub mod queue;
 pub mod regime;
 pub mod results;

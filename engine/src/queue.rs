@@ -153,6 +153,36 @@ impl EventTree {
         (root.leaf(), root.time())
     }
 
+    /// The earliest leaf but `i`, when `i` is the root's leaf (the event just taken): the
+    /// earliest of the siblings along i's path, each the winner of the subtree beside it.
+    /// It is the next event unless one of the events the current one predicts comes first.
+    #[inline]
+    pub fn runner_up(&self, i: usize) -> usize {
+        debug_assert_eq!(self.nodes[1].leaf(), i, "i is the root's leaf");
+        let nodes = &self.nodes[..];
+        let mut k = i + self.leaves;
+        let mut best = nodes[k ^ 1];
+        while k >= 4 {
+            k >>= 1;
+            best = best.earlier(nodes[k ^ 1]);
+        }
+        best.leaf()
+    }
+
+    /// Asks for the nodes on leaf i's path (with their siblings, which share their lines)
+    /// to be brought into the cache, below the top `HOT_NODES`, which every walk passes
+    /// through and which stay cached.
+    #[inline]
+    pub fn prefetch_path(&self, i: usize) {
+        /// The top 11 levels: 32 KiB.
+        const HOT_NODES: usize = 2048;
+        let mut k = i + self.leaves;
+        while k >= HOT_NODES {
+            crate::prefetch::line(self.nodes.as_ptr().wrapping_add(k));
+            k >>= 1;
+        }
+    }
+
     /// Leaf i's time.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
@@ -200,6 +230,29 @@ mod tests {
                     |acc, (j, &tj)| if tj < acc.1 { (j, tj) } else { acc },
                 );
             assert_eq!((w, tw), best);
+        }
+    }
+
+    #[test]
+    fn runner_up_is_the_second_earliest() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        // 1000 leaves in a tree of 1024 (unused leaves at +∞), and the smallest tree.
+        for n in [1000, 2] {
+            let mut tree = EventTree::new(n);
+            let mut reference = vec![f64::INFINITY; n];
+            for _ in 0..20_000 {
+                let i = rng.random_range(0..n);
+                let t = (rng.random::<f64>() * 50.0).floor();
+                tree.set(i, t);
+                reference[i] = t;
+                let (w, _) = tree.min();
+                // The earliest of the others, ties to the lower index.
+                let second = (0..n)
+                    .filter(|&j| j != w)
+                    .min_by(|&a, &b| reference[a].total_cmp(&reference[b]).then(a.cmp(&b)))
+                    .unwrap();
+                assert_eq!(tree.runner_up(w), second);
+            }
         }
     }
 }

@@ -19,6 +19,9 @@ use crate::spec::RunSpec;
 use crate::watchdog::{self, Watchdog};
 use serde::{Deserialize, Serialize};
 
+mod lookahead;
+pub use lookahead::LOOKAHEAD_MIN_DISKS;
+
 /// What a pending event is.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Kind {
@@ -176,6 +179,13 @@ pub struct Simulation {
     /// Scratch for the disks around the one being predicted (no allocation per event).
     #[serde(skip)]
     scan: Vec<u32>,
+    /// Whether the event loop looks one event ahead (`sim/lookahead.rs`).
+    #[serde(skip)]
+    lookahead: bool,
+    /// The disk whose event is expected next: the runner-up when the current event was
+    /// taken (meaningful only while looking ahead).
+    #[serde(skip)]
+    expected: usize,
     /// Local time of the last processed event (or of the last `advance_to`).
     now: f64,
     clock: Clock,
@@ -286,6 +296,8 @@ impl Simulation {
             cells,
             queue: EventTree::new(n),
             scan: Vec::new(),
+            lookahead: n >= LOOKAHEAD_MIN_DISKS,
+            expected: 0,
             now: 0.0,
             counters: Counters::default(),
             tallies: Tallies::default(),
@@ -358,6 +370,9 @@ impl Simulation {
             }
             self.now = te;
             self.counters.events += 1;
+            if self.lookahead {
+                self.expect_next(i);
+            }
             self.handle(i)?;
             if self.counters.events >= self.watchdog.next_check {
                 let now = self.time();
@@ -424,21 +439,34 @@ impl Simulation {
             let j = ev.partner as usize;
             if self.disks[j].count != ev.partner_count {
                 self.counters.stale_events += 1;
-                return self.predict(i, false);
+                return self.predict_one(i, false);
             }
             self.pair_collision(i, j)?;
             self.predict(i, false)?;
-            self.predict(j, false)
+            self.prefetch_expected_cells();
+            self.predict(j, false)?;
+            self.prefetch_expected_neighbours();
+            Ok(())
         } else if let Kind::Cell(wall) = ev.kind {
             self.counters.cell_crossings += 1;
             self.cross(i, wall);
-            self.predict(i, false)
+            self.predict_one(i, false)
         } else if ev.kind == Kind::Floor {
             self.floor_collision(i)?;
-            self.predict(i, true)
+            self.predict_one(i, true)
         } else {
-            self.predict(i, false)
+            self.predict_one(i, false)
         }
+    }
+
+    /// [`Simulation::predict`] for an event that makes one prediction, between the two
+    /// later stages of looking ahead.
+    #[inline]
+    fn predict_one(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
+        self.prefetch_expected_cells();
+        self.predict(i, touching_floor)?;
+        self.prefetch_expected_neighbours();
+        Ok(())
     }
 
     /// Minimum-image separation r_i − r_j of two disk positions.
@@ -729,6 +757,7 @@ impl Simulation {
         // Moved to memory advised for huge pages (deserialising allocates plain vectors).
         sim.disks = hugepages::copied(&sim.disks);
         sim.events = hugepages::copied(&sim.events);
+        sim.lookahead = sim.disks.len() >= LOOKAHEAD_MIN_DISKS;
         Ok(sim)
     }
 }

@@ -127,6 +127,27 @@ fn same_seed_replays_bit_for_bit_and_stopping_points_do_not_matter() {
     assert_ne!(a.counters(), c.counters());
 }
 
+/// Looking one event ahead only prefetches: the trajectory is the same with it on or off,
+/// in a driven bed (pair, floor, stale and crossing events) and in a box large enough to
+/// look ahead by default.
+#[test]
+fn looking_ahead_changes_nothing() {
+    for (spec, t) in [
+        (fig1b(5), 200.0),
+        (common::periodic_box(20_000, 0.5, 4), 0.5),
+    ] {
+        let mut on = Simulation::new(&spec).unwrap();
+        let mut off = Simulation::new(&spec).unwrap();
+        on.set_lookahead(true);
+        off.set_lookahead(false);
+        on.advance_to(t).unwrap();
+        off.advance_to(t).unwrap();
+        assert!(on.counters().collisions > 10_000);
+        assert_eq!(on.counters(), off.counters());
+        assert_eq!(on.checkpoint(), off.checkpoint());
+    }
+}
+
 #[test]
 fn restored_checkpoint_continues_bit_for_bit() {
     let spec = fig1b(9);

@@ -1,0 +1,93 @@
+//! Looking one event ahead at large N: while an event is carried out, the memory of the
+//! event expected next is asked for (software prefetch), so that its loads find the cache.
+//!
+//! Past a core's caches (N ≳ 10⁴) an event's cost is the memory it waits for: the disk, its
+//! pending event and cell, the cells around it, their disks and its path up the event
+//! tree, each at an address unrelated to the last event's, and each needed before the next
+//! can be found. The next event is unknown until the current one has made its predictions,
+//! but it is usually the runner-up when the current one is taken (the earliest other leaf;
+//! otherwise it is one of the disks just handled, whose memory is in the cache already). So
+//! when event i is taken its runner-up's memory is asked for in three stages, each reading
+//! only what the stage before asked for, after a prediction's time to arrive:
+//!
+//! 1. when i is taken ([`Simulation::expect_next`]): the disk, its pending event, its cell
+//!    coordinates and its path up the tree;
+//! 2. after the first prediction: its 3 × 3 cells' counts and slots, its partner's disk
+//!    and cell coordinates;
+//! 3. after the last prediction: the disks in those cells, and the partner's cells.
+//!
+//! Prefetches are hints: they read and change nothing, so no result depends on them (test
+//! `looking_ahead_changes_nothing`, engine/tests/conservation.rs). Measured in
+//! docs/bench/cache.md.
+
+use super::Simulation;
+use crate::cells::NONE;
+use crate::prefetch;
+
+/// From this many disks on the event loop looks ahead: 2.6 MB of state, past a core's L2
+/// cache. At N = 10⁴ the time per collision was the same with and without, at N = 10³ a
+/// few percent more with (docs/bench/cache.md).
+pub const LOOKAHEAD_MIN_DISKS: usize = 1 << 14;
+
+impl Simulation {
+    /// Stage 1, when the event of disk i (the root's leaf) is taken: remembers the
+    /// runner-up as the disk expected next and asks for its disk, pending event, cell
+    /// coordinates and tree path.
+    #[inline(never)]
+    pub(super) fn expect_next(&mut self, i: usize) {
+        let r = self.queue.runner_up(i);
+        self.expected = r;
+        prefetch::line(&self.events[r]);
+        prefetch::line(&self.disks[r]);
+        self.cells.prefetch_coords(r);
+        self.queue.prefetch_path(r);
+    }
+
+    /// Stage 2, after an event's first prediction (if looking ahead).
+    #[inline(always)]
+    pub(super) fn prefetch_expected_cells(&self) {
+        if self.lookahead {
+            self.prefetch_cells_of(self.expected);
+        }
+    }
+
+    /// Disk r's 3 × 3 cells (counts and slots), its partner's disk and cell coordinates.
+    #[inline(never)]
+    fn prefetch_cells_of(&self, r: usize) {
+        let (col, row) = self.cells.cell_of(r);
+        self.cells.prefetch_block(col, row);
+        let p = self.events[r].partner;
+        if p != NONE {
+            prefetch::line(&self.disks[p as usize]);
+            self.cells.prefetch_coords(p as usize);
+        }
+    }
+
+    /// Stage 3, after an event's last prediction (if looking ahead).
+    #[inline(always)]
+    pub(super) fn prefetch_expected_neighbours(&self) {
+        if self.lookahead {
+            self.prefetch_neighbours_of(self.expected);
+        }
+    }
+
+    /// The disks in disk r's 3 × 3 cells, and its partner's cells.
+    #[inline(never)]
+    fn prefetch_neighbours_of(&self, r: usize) {
+        let (col, row) = self.cells.cell_of(r);
+        self.cells
+            .for_neighbours(col, row, |j| prefetch::line(&self.disks[j]));
+        let p = self.events[r].partner;
+        if p != NONE {
+            let (col, row) = self.cells.cell_of(p as usize);
+            self.cells.prefetch_block(col, row);
+        }
+    }
+
+    /// Looks ahead or not (by default from [`LOOKAHEAD_MIN_DISKS`] disks on). Changes no
+    /// result, only the time taken: for measuring it (`engine/examples/elastic_box`).
+    pub fn set_lookahead(&mut self, on: bool) {
+        self.lookahead = on;
+        self.expected = 0;
+    }
+}
