@@ -153,18 +153,27 @@ impl EventTree {
         (root.leaf(), root.time())
     }
 
-    /// The earliest leaf but `i`, when `i` is the root's leaf (the event just taken): the
-    /// earliest of the siblings along i's path, each the winner of the subtree beside it.
-    /// It is the next event unless one of the events the current one predicts comes first.
+    /// The earliest leaf other than `i` and `j` (`j` may be `i`): the earliest of the
+    /// subtrees that hang off their two paths to the root. When `i` is the event just taken
+    /// and `j` its partner, it is the next event unless one of their new events comes
+    /// first. If every other leaf is at +∞ it is one of them below `i`, or `i`: never an
+    /// unused leaf (those are past every disk's).
     #[inline]
-    pub fn runner_up(&self, i: usize) -> usize {
-        debug_assert_eq!(self.nodes[1].leaf(), i, "i is the root's leaf");
+    pub fn earliest_but(&self, i: usize, j: usize) -> usize {
         let nodes = &self.nodes[..];
-        let mut k = i + self.leaves;
-        let mut best = nodes[k ^ 1];
-        while k >= 4 {
-            k >>= 1;
-            best = best.earlier(nodes[k ^ 1]);
+        let (mut a, mut b) = (i + self.leaves, j + self.leaves);
+        let mut best = Node::new(f64::INFINITY, i);
+        // Every leaf is at the same depth: the two paths climb in step until they meet.
+        while a != b {
+            if a ^ 1 != b {
+                best = best.earlier(nodes[a ^ 1]).earlier(nodes[b ^ 1]);
+            }
+            a >>= 1;
+            b >>= 1;
+        }
+        while a >= 2 {
+            best = best.earlier(nodes[a ^ 1]);
+            a >>= 1;
         }
         best.leaf()
     }
@@ -234,10 +243,10 @@ mod tests {
     }
 
     #[test]
-    fn runner_up_is_the_second_earliest() {
+    fn earliest_but_two_leaves_matches_a_search() {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
-        // 1000 leaves in a tree of 1024 (unused leaves at +∞), and the smallest tree.
-        for n in [1000, 2] {
+        // 1000 leaves in a tree of 1024 (unused leaves at +∞), and the smallest trees.
+        for n in [1000, 3, 2] {
             let mut tree = EventTree::new(n);
             let mut reference = vec![f64::INFINITY; n];
             for _ in 0..20_000 {
@@ -245,13 +254,23 @@ mod tests {
                 let t = (rng.random::<f64>() * 50.0).floor();
                 tree.set(i, t);
                 reference[i] = t;
+                // The root and a random leaf (itself at times), and two random leaves.
                 let (w, _) = tree.min();
-                // The earliest of the others, ties to the lower index.
-                let second = (0..n)
-                    .filter(|&j| j != w)
-                    .min_by(|&a, &b| reference[a].total_cmp(&reference[b]).then(a.cmp(&b)))
-                    .unwrap();
-                assert_eq!(tree.runner_up(w), second);
+                for (a, b) in [(w, rng.random_range(0..n)), (i, rng.random_range(0..n))] {
+                    // The earliest of the others, ties to the lower index (+∞ past n).
+                    let expected = (0..n)
+                        .filter(|&k| k != a && k != b)
+                        .min_by(|&x, &y| reference[x].total_cmp(&reference[y]).then(x.cmp(&y)))
+                        .filter(|&k| reference[k] < f64::INFINITY)
+                        .unwrap_or(n);
+                    let got = tree.earliest_but(a, b);
+                    if expected < n {
+                        assert_eq!(got, expected, "leaves {a}, {b}");
+                    } else {
+                        // None other before +∞: a leaf at +∞ or a, never an unused one.
+                        assert!(got == a || (got < n && reference[got] == f64::INFINITY));
+                    }
+                }
             }
         }
     }

@@ -182,8 +182,7 @@ pub struct Simulation {
     /// Whether the event loop looks one event ahead (`sim/lookahead.rs`).
     #[serde(skip)]
     lookahead: bool,
-    /// The disk whose event is expected next: the runner-up when the current event was
-    /// taken (meaningful only while looking ahead).
+    /// The disk whose event is expected next (meaningful only while looking ahead).
     #[serde(skip)]
     expected: usize,
     /// Local time of the last processed event (or of the last `advance_to`).

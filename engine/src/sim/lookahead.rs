@@ -5,22 +5,23 @@
 //! pending event and cell, the cells around it, their disks and its path up the event
 //! tree, each at an address unrelated to the last event's, and each needed before the next
 //! can be found. The next event is unknown until the current one has made its predictions,
-//! but it is usually the runner-up when the current one is taken (the earliest other leaf;
-//! otherwise it is one of the disks just handled, whose memory is in the cache already). So
-//! when event i is taken its runner-up's memory is asked for in three stages, each reading
-//! only what the stage before asked for, after a prediction's time to arrive:
+//! but it is usually the earliest in the event tree once the current event and, for a
+//! collision, its partner are set aside (the partner's leaf is often the same collision,
+//! seen from its side). So when event i is taken that disk's memory is asked for in three
+//! stages, each reading only what the stage before asked for, after a prediction's time to
+//! arrive:
 //!
 //! 1. when i is taken ([`Simulation::expect_next`]): the disk, its pending event, its cell
 //!    coordinates and its path up the tree;
-//! 2. after the first prediction: its 3 × 3 cells' counts and slots, its partner's disk
-//!    and cell coordinates;
+//! 2. after the first prediction: its 3 × 3 cells' counts and slots, its partner's disk,
+//!    cell coordinates and tree path;
 //! 3. after the last prediction: the disks in those cells, and the partner's cells.
 //!
 //! Prefetches are hints: they read and change nothing, so no result depends on them (test
 //! `looking_ahead_changes_nothing`, engine/tests/conservation.rs). Measured in
 //! docs/bench/cache.md.
 
-use super::Simulation;
+use super::{Kind, Simulation};
 use crate::cells::NONE;
 use crate::prefetch;
 
@@ -30,12 +31,16 @@ use crate::prefetch;
 pub const LOOKAHEAD_MIN_DISKS: usize = 1 << 14;
 
 impl Simulation {
-    /// Stage 1, when the event of disk i (the root's leaf) is taken: remembers the
-    /// runner-up as the disk expected next and asks for its disk, pending event, cell
-    /// coordinates and tree path.
+    /// Stage 1, when the event of disk i is taken: remembers the disk expected next, the
+    /// earliest in the tree but i and, for a collision, its partner (whose leaf is often
+    /// the same collision, seen from the partner's side, and is about to be predicted
+    /// again), and asks for its disk, pending event, cell coordinates and tree path.
     #[inline(never)]
     pub(super) fn expect_next(&mut self, i: usize) {
-        let r = self.queue.runner_up(i);
+        let ev = &self.events[i];
+        let j = ev.partner as usize;
+        let collides = ev.kind == Kind::Pair && self.disks[j].count == ev.partner_count;
+        let r = self.queue.earliest_but(i, if collides { j } else { i });
         self.expected = r;
         prefetch::line(&self.events[r]);
         prefetch::line(&self.disks[r]);
@@ -51,7 +56,8 @@ impl Simulation {
         }
     }
 
-    /// Disk r's 3 × 3 cells (counts and slots), its partner's disk and cell coordinates.
+    /// Disk r's 3 × 3 cells (counts and slots), its partner's disk, cell coordinates and
+    /// tree path.
     #[inline(never)]
     fn prefetch_cells_of(&self, r: usize) {
         let (col, row) = self.cells.cell_of(r);
@@ -60,6 +66,7 @@ impl Simulation {
         if p != NONE {
             prefetch::line(&self.disks[p as usize]);
             self.cells.prefetch_coords(p as usize);
+            self.queue.prefetch_path(p as usize);
         }
     }
 
