@@ -7,10 +7,12 @@
 //! - [`disks`]: the lazily updated disk state; [`init`]: the seeded initial state.
 //! - [`floor`]: floor waveforms and exact floor-contact times; [`predict`]: pair and
 //!   cell-wall times; [`collide`]: collision rules and the collapse remedy.
-//! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop;
-//!   [`watchdog`]: stops a collapsing run instead of letting it spin; [`hugepages`]: the
-//!   large arrays on 2 MiB pages.
-//! - [`branchless`]: selects the compiler cannot turn into branches.
+//! - [`cells`]: cell lists; [`queue`]: the event tree; [`sim`]: the event loop (and
+//!   `sim/lookahead.rs`: the next event's memory prefetched at large N); [`watchdog`]: stops
+//!   a collapsing run instead of letting it spin; [`hugepages`]: the large arrays on 2 MiB
+//!   pages.
+//! - [`branchless`]: selects the compiler cannot turn into branches; [`prefetch`]: the
+//!   cache hint.
 //! - [`stats`]: time averages with blocking errors; [`observe`]: the observables.
 //! - [`run`]: the driver of one run (sampling grid, checkpoints); [`results`]: its output;
 //!   [`regime`]: warnings where a run left the regime the model describes.
