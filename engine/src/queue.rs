@@ -179,8 +179,8 @@ impl EventTree {
     }
 
     /// Asks for the nodes on leaf i's path (with their siblings, which share their lines)
-    /// to be brought into the cache, below the top `HOT_NODES`, which every walk passes
-    /// through and which stay cached.
+    /// to be brought into the cache, below the top `HOT_NODES`, which the walks pass through
+    /// often enough to stay cached.
     #[inline]
     pub fn prefetch_path(&self, i: usize) {
         /// The top 11 levels: 32 KiB.

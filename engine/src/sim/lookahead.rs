@@ -26,8 +26,8 @@ use crate::cells::NONE;
 use crate::prefetch;
 
 /// From this many disks on the event loop looks ahead: 2.6 MB of state, past a core's L2
-/// cache. At N = 10⁴ the time per collision was the same with and without, at N = 10³ a
-/// few percent more with (docs/bench/cache.md).
+/// cache. Forced on, elastic boxes took 14% longer per collision at N = 10⁴, as long at
+/// N = 16 384 and half as long at N = 32 768 (docs/bench/cache.md).
 pub const LOOKAHEAD_MIN_DISKS: usize = 1 << 14;
 
 impl Simulation {
