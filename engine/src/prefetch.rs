@@ -5,7 +5,8 @@
 #[inline(always)]
 pub fn line<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch does not access memory; an invalid address is ignored.
+    // SAFETY: `_mm_prefetch` is unsafe only for needing SSE, which every x86-64 processor
+    // has; PREFETCHT0 never faults, whatever the address.
     unsafe {
         std::arch::x86_64::_mm_prefetch(p.cast::<i8>(), std::arch::x86_64::_MM_HINT_T0);
     }

@@ -156,8 +156,8 @@ impl EventTree {
     /// The earliest leaf other than `i` and `j` (`j` may be `i`): the earliest of the
     /// subtrees that hang off their two paths to the root. When `i` is the event just taken
     /// and `j` its partner, it is the next event unless one of their new events comes
-    /// first. If every other leaf is at +∞ it is one of them below `i`, or `i`: never an
-    /// unused leaf (those are past every disk's).
+    /// first. If every other leaf is at +∞ it is the lowest index among those leaves and
+    /// `i`: never an unused leaf (those are past every disk's).
     #[inline]
     pub fn earliest_but(&self, i: usize, j: usize) -> usize {
         let nodes = &self.nodes[..];
@@ -267,8 +267,11 @@ mod tests {
                     if expected < n {
                         assert_eq!(got, expected, "leaves {a}, {b}");
                     } else {
-                        // None other before +∞: a leaf at +∞ or a, never an unused one.
-                        assert!(got == a || (got < n && reference[got] == f64::INFINITY));
+                        // None other before +∞: the lowest index among a and those at +∞.
+                        let lowest = (0..n)
+                            .find(|&k| k == a || (k != b && reference[k] == f64::INFINITY))
+                            .unwrap();
+                        assert_eq!(got, lowest, "leaves {a}, {b}, all others at +∞");
                     }
                 }
             }

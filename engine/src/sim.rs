@@ -295,7 +295,7 @@ impl Simulation {
             cells,
             queue: EventTree::new(n),
             scan: Vec::new(),
-            lookahead: n >= LOOKAHEAD_MIN_DISKS,
+            lookahead: lookahead::by_default(n),
             expected: 0,
             now: 0.0,
             counters: Counters::default(),
@@ -438,7 +438,7 @@ impl Simulation {
             let j = ev.partner as usize;
             if self.disks[j].count != ev.partner_count {
                 self.counters.stale_events += 1;
-                return self.predict_one(i, false);
+                return self.predict_staged(i, false);
             }
             self.pair_collision(i, j)?;
             self.predict(i, false)?;
@@ -449,19 +449,19 @@ impl Simulation {
         } else if let Kind::Cell(wall) = ev.kind {
             self.counters.cell_crossings += 1;
             self.cross(i, wall);
-            self.predict_one(i, false)
+            self.predict_staged(i, false)
         } else if ev.kind == Kind::Floor {
             self.floor_collision(i)?;
-            self.predict_one(i, true)
+            self.predict_staged(i, true)
         } else {
-            self.predict_one(i, false)
+            self.predict_staged(i, false)
         }
     }
 
     /// [`Simulation::predict`] for an event that makes one prediction, between the two
     /// later stages of looking ahead.
     #[inline]
-    fn predict_one(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
+    fn predict_staged(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
         self.prefetch_expected_cells();
         self.predict(i, touching_floor)?;
         self.prefetch_expected_neighbours();
@@ -756,7 +756,7 @@ impl Simulation {
         // Moved to memory advised for huge pages (deserialising allocates plain vectors).
         sim.disks = hugepages::copied(&sim.disks);
         sim.events = hugepages::copied(&sim.events);
-        sim.lookahead = sim.disks.len() >= LOOKAHEAD_MIN_DISKS;
+        sim.lookahead = lookahead::by_default(sim.disks.len());
         Ok(sim)
     }
 }

@@ -13,8 +13,9 @@
 //!
 //! 1. when i is taken ([`Simulation::expect_next`]): the disk, its pending event, its cell
 //!    coordinates and its path up the tree;
-//! 2. after the first prediction: its 3 × 3 cells' counts and slots, its partner's disk,
-//!    cell coordinates and tree path;
+//! 2. after a collision's first prediction (before the only prediction of any other event,
+//!    which measured the same as after it): its 3 × 3 cells' counts and slots, its
+//!    partner's disk, cell coordinates and tree path;
 //! 3. after the last prediction: the disks in those cells, and the partner's cells.
 //!
 //! Prefetches are hints: they read and change nothing, so no result depends on them (test
@@ -25,10 +26,17 @@ use super::{Kind, Simulation};
 use crate::cells::NONE;
 use crate::prefetch;
 
-/// From this many disks on the event loop looks ahead: 2.6 MB of state, past a core's L2
-/// cache. Forced on, elastic boxes took 14% longer per collision at N = 10⁴, as long at
-/// N = 16 384 and half as long at N = 32 768 (docs/bench/cache.md).
+/// From this many disks on the event loop looks ahead (2.6 MB of state): the crossover
+/// measured on elastic boxes, where forcing it on took 14% longer per collision at N = 10⁴,
+/// as long at N = 16 384 and half as long at N = 32 768 (docs/bench/cache.md).
 pub const LOOKAHEAD_MIN_DISKS: usize = 1 << 14;
+
+/// Whether a simulation of `n` disks looks ahead unless told otherwise: from
+/// [`LOOKAHEAD_MIN_DISKS`] on, where the prefetch exists (x86-64; elsewhere it is a no-op and
+/// looking ahead would be pure cost).
+pub(super) fn by_default(n: usize) -> bool {
+    cfg!(target_arch = "x86_64") && n >= LOOKAHEAD_MIN_DISKS
+}
 
 impl Simulation {
     /// Stage 1, when the event of disk i is taken: remembers the disk expected next, the
@@ -48,7 +56,8 @@ impl Simulation {
         self.queue.prefetch_path(r);
     }
 
-    /// Stage 2, after an event's first prediction (if looking ahead).
+    /// Stage 2, after a collision's first prediction or before another event's prediction
+    /// (if looking ahead).
     #[inline(always)]
     pub(super) fn prefetch_expected_cells(&self) {
         if self.lookahead {
@@ -91,10 +100,10 @@ impl Simulation {
         }
     }
 
-    /// Looks ahead or not (by default from [`LOOKAHEAD_MIN_DISKS`] disks on). Changes no
-    /// result, only the time taken: for measuring it (`engine/examples/elastic_box`).
+    /// Looks ahead or not (by default from [`LOOKAHEAD_MIN_DISKS`] disks on, and again so
+    /// after [`Simulation::restore`]). Changes no result, only the time taken: for measuring
+    /// it (`engine/examples/elastic_box`).
     pub fn set_lookahead(&mut self, on: bool) {
         self.lookahead = on;
-        self.expected = 0;
     }
 }
