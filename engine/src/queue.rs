@@ -67,6 +67,15 @@ impl Node {
     }
 }
 
+/// Four consecutive nodes, one cache line. The tree is allocated by lines so that two
+/// siblings (nodes 2m and 2m + 1) always share one: a large `Vec<Node>` would start where the
+/// system allocator puts it, 16 bytes past a page boundary, and then half the sibling pairs
+/// would straddle two lines (at N = 10⁶ that took a quarter more time per collision:
+/// docs/bench/cache.md).
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([Node; 4]);
+
 /// Tournament tree of event times.
 ///
 /// Nodes are stored heap-style: the root is node 1, node k has children 2k and 2k + 1, and
@@ -77,20 +86,38 @@ impl Node {
 pub struct EventTree {
     /// Number of leaves, a power of two ≥ the number of disks.
     leaves: usize,
-    nodes: Vec<Node>,
+    /// The 2·`leaves` nodes, four to a line (node 0 unused); read through [`Self::nodes`].
+    lines: Vec<Line>,
 }
 
 impl EventTree {
     /// A tree for `n` events, all at +∞.
     pub fn new(n: usize) -> EventTree {
         let leaves = n.max(2).next_power_of_two();
-        let mut nodes = crate::hugepages::filled(Node::new(f64::INFINITY, 0), 2 * leaves);
-        for (i, node) in nodes[leaves..].iter_mut().enumerate() {
+        let inf = Node::new(f64::INFINITY, 0);
+        let lines = crate::hugepages::filled(Line([inf; 4]), 2 * leaves / 4);
+        let mut tree = EventTree { leaves, lines };
+        for (i, node) in tree.nodes_mut()[leaves..].iter_mut().enumerate() {
             *node = Node::new(f64::INFINITY, i);
         }
-        let mut tree = EventTree { leaves, nodes };
         tree.rebuild();
         tree
+    }
+
+    /// The nodes, node k at index k.
+    #[inline(always)]
+    fn nodes(&self) -> &[Node] {
+        // SAFETY: a `Line` is, by `repr(C)`, four `Node`s with no padding, so the lines are
+        // 4·len nodes in a row, aligned for `Node`; the borrow of `self` covers the slice's.
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), 4 * self.lines.len()) }
+    }
+
+    #[inline(always)]
+    fn nodes_mut(&mut self) -> &mut [Node] {
+        // SAFETY: as in `nodes`, with the unique borrow of `self` covering the slice's.
+        unsafe {
+            std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast(), 4 * self.lines.len())
+        }
     }
 
     /// Builds a tree from a list of times (restoring a checkpoint).
@@ -98,15 +125,18 @@ impl EventTree {
         let times: Vec<f64> = times.into_iter().collect();
         let mut tree = EventTree::new(times.len());
         for (i, &t) in times.iter().enumerate() {
-            tree.nodes[tree.leaves + i] = Node::new(t, i);
+            let leaves = tree.leaves;
+            tree.nodes_mut()[leaves + i] = Node::new(t, i);
         }
         tree.rebuild();
         tree
     }
 
     fn rebuild(&mut self) {
-        for k in (1..self.leaves).rev() {
-            self.nodes[k] = self.nodes[2 * k].earlier(self.nodes[2 * k + 1]);
+        let leaves = self.leaves;
+        let nodes = self.nodes_mut();
+        for k in (1..leaves).rev() {
+            nodes[k] = nodes[2 * k].earlier(nodes[2 * k + 1]);
         }
     }
 
@@ -117,8 +147,8 @@ impl EventTree {
     /// `nodes[k ^ (sibling < cur)]`, which put a dependent load on every level's path.)
     #[inline]
     pub fn set(&mut self, i: usize, t: f64) {
-        let nodes = &mut self.nodes[..];
         let mut k = i + self.leaves;
+        let nodes = self.nodes_mut();
         let new = Node::new(t, i);
         // The leaf of the event just taken (the usual caller) wins every node on its path:
         // all of them change, so that walk needs no test for stopping.
@@ -149,7 +179,7 @@ impl EventTree {
     /// The leaf with the earliest time and that time.
     #[inline]
     pub fn min(&self) -> (usize, f64) {
-        let root = self.nodes[1];
+        let root = self.nodes()[1];
         (root.leaf(), root.time())
     }
 
@@ -160,7 +190,7 @@ impl EventTree {
     /// `i`: never an unused leaf (those are past every disk's).
     #[inline]
     pub fn earliest_but(&self, i: usize, j: usize) -> usize {
-        let nodes = &self.nodes[..];
+        let nodes = self.nodes();
         let (mut a, mut b) = (i + self.leaves, j + self.leaves);
         let mut best = Node::new(f64::INFINITY, i);
         // Every leaf is at the same depth: the two paths climb in step until they meet.
@@ -187,7 +217,7 @@ impl EventTree {
         const HOT_NODES: usize = 2048;
         let mut k = i + self.leaves;
         while k >= HOT_NODES {
-            crate::prefetch::line(self.nodes.as_ptr().wrapping_add(k));
+            crate::prefetch::line(self.nodes().as_ptr().wrapping_add(k));
             k >>= 1;
         }
     }
@@ -195,18 +225,19 @@ impl EventTree {
     /// Leaf i's time.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
-        self.nodes[self.leaves + i].time()
+        self.nodes()[self.leaves + i].time()
     }
 
     /// Bytes allocated for the tree.
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of::<Node>() * self.nodes.capacity()
+        std::mem::size_of::<Line>() * self.lines.capacity()
     }
 
     /// Subtracts `shift` from every time (rebasing the clock); the order is kept. Every
     /// pending time is past `shift` when the clock rebases, so none becomes negative.
     pub fn shift(&mut self, shift: f64) {
-        for (i, node) in self.nodes[self.leaves..].iter_mut().enumerate() {
+        let leaves = self.leaves;
+        for (i, node) in self.nodes_mut()[leaves..].iter_mut().enumerate() {
             *node = Node::new(node.time() - shift, i);
         }
         self.rebuild();
@@ -217,6 +248,19 @@ impl EventTree {
 mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn siblings_share_a_cache_line() {
+        // Small trees come from the heap, large ones (past glibc's mmap threshold) from
+        // pages: a `Vec<Node>` would start at any multiple of 16 bytes in the first case
+        // and 16 bytes past a line in the second.
+        for n in [2, 1000, 1 << 14, 1 << 18] {
+            let tree = EventTree::new(n);
+            let start = tree.nodes().as_ptr() as usize;
+            assert_eq!(start % 64, 0, "{n} leaves");
+            assert_eq!(tree.nodes().len(), 2 * tree.leaves);
+        }
+    }
 
     #[test]
     fn pops_in_order_with_ties_to_lower_index() {
