@@ -124,9 +124,12 @@ impl EventTree {
     pub fn from_times(times: impl IntoIterator<Item = f64>) -> EventTree {
         let times: Vec<f64> = times.into_iter().collect();
         let mut tree = EventTree::new(times.len());
-        for (i, &t) in times.iter().enumerate() {
-            let leaves = tree.leaves;
-            tree.nodes_mut()[leaves + i] = Node::new(t, i);
+        let leaves = tree.leaves;
+        for (node, (i, &t)) in tree.nodes_mut()[leaves..]
+            .iter_mut()
+            .zip(times.iter().enumerate())
+        {
+            *node = Node::new(t, i);
         }
         tree.rebuild();
         tree
