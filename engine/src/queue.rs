@@ -76,6 +76,12 @@ impl Node {
 #[repr(C, align(64))]
 struct Line([Node; 4]);
 
+// `EventTree::nodes` reads the lines as nodes: four nodes fill a line, with no padding.
+const _: () = assert!(
+    std::mem::size_of::<Line>() == 4 * std::mem::size_of::<Node>()
+        && std::mem::align_of::<Line>().is_multiple_of(std::mem::align_of::<Node>())
+);
+
 /// Tournament tree of event times.
 ///
 /// Nodes are stored heap-style: the root is node 1, node k has children 2k and 2k + 1, and
@@ -107,8 +113,9 @@ impl EventTree {
     /// The nodes, node k at index k.
     #[inline(always)]
     fn nodes(&self) -> &[Node] {
-        // SAFETY: a `Line` is, by `repr(C)`, four `Node`s with no padding, so the lines are
-        // 4·len nodes in a row, aligned for `Node`; the borrow of `self` covers the slice's.
+        // SAFETY: a `Line` is, by `repr(C)`, four `Node`s from its start, and, by the assertion
+        // beside it, nothing else (no padding), so the lines are 4·len nodes in a row, aligned
+        // for `Node`; the borrow of `self` covers the slice's.
         unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), 4 * self.lines.len()) }
     }
 
