@@ -70,8 +70,8 @@ impl Node {
 /// Four consecutive nodes, one cache line. The tree is allocated by lines so that two
 /// siblings (nodes 2m and 2m + 1) always share one: a large `Vec<Node>` would start where the
 /// system allocator puts it, 16 bytes past a page boundary, and then half the sibling pairs
-/// would straddle two lines (at N = 10⁶ that took a quarter more time per collision:
-/// docs/bench/cache.md).
+/// would straddle two lines (at N = 10⁶ that took a tenth to a third more time per collision
+/// in alternated runs: docs/bench/cache.md).
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct Line([Node; 4]);
