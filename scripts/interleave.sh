@@ -1,8 +1,7 @@
 #!/bin/bash
-# usage: interleave.sh REPS N WARM DUR BIN... : runs the binaries interleaved REPS times, prints ns/coll per binary (min, median)
+# usage: interleave.sh REPS N WARM DUR BIN... : runs builds of engine/examples/elastic_box interleaved
+# REPS times; prints per binary the min and median ns/coll, and the median of its ratio to the first
+# binary within the same round, with the number of rounds in which it was faster.
 reps=$1; n=$2; warm=$3; dur=$4; shift 4
-for r in $(seq $reps); do for b in "$@"; do echo "$b $($b $n $warm $dur | sed 's/.*ns\/coll \([0-9.]*\).*/\1/')"; done; done | python3 -c "
-import sys,collections,statistics
-d=collections.defaultdict(list)
-for l in sys.stdin: b,v=l.split(); d[b].append(float(v))
-for b,v in d.items(): print(f'{b:24s} N=$n min {min(v):7.1f} median {statistics.median(v):7.1f}  all', ' '.join(f'{x:.0f}' for x in v))"
+for r in $(seq $reps); do for b in "$@"; do echo "$r $b $($b $n $warm $dur | sed 's/.*ns\/coll \([0-9.]*\).*/\1/')"; done; done |
+  python3 "$(dirname "$0")/paired.py" "N=$n ns/coll"

@@ -312,6 +312,16 @@ impl Cells {
         (out, k)
     }
 
+    /// Whether the 3×3 block around (col, row) reaches across a periodic edge of the box,
+    /// where separations need the minimum image. Elsewhere two disks of the block are at most
+    /// two cells apart (up to round-off) in each direction, less than half a period when
+    /// there are at least 5 columns (and, periodic in z, 5 rows), so the image is the identity.
+    #[inline]
+    pub fn block_wraps(&self, col: usize, row: usize) -> bool {
+        let edge = |k: usize, n: usize| n < 5 || k == 0 || k + 1 == n;
+        edge(col, self.nx) || (self.periodic_z && edge(row, self.nz))
+    }
+
     /// Writes every disk in the 3×3 block of cells around (col, row), including the
     /// centre cell, into `buf` and returns them: rows from below, columns from the left,
     /// each cell newest first (the order decides which of two exactly simultaneous

@@ -10,23 +10,23 @@
 ///
 /// With b = Δr·Δv < 0 (approaching), c = |Δr|² − σ² and d = b² − |Δv|² c ≥ 0, the first root
 /// is τ = c / (−b + √d). An overlapping pair (c < 0) that approaches collides at once
-/// (τ = 0); one that recedes (b ≥ 0) is left alone.
+/// (τ = 0; there d ≥ b² > 0); one that recedes (b ≥ 0) is left alone.
+///
+/// Receding and missing are tested together, in one branch: which neighbours pass is as
+/// good as random, and one mispredicted branch costs less than two, even though c and d are
+/// then computed for the receding ones too (−8% wall time on the Fig. 1a bed and on the
+/// dense beds of Fig. 4, with the unwrapped neighbour scan: docs/bench/event_loop.md).
 #[inline]
 pub fn pair_time(dx: f64, dz: f64, dvx: f64, dvz: f64, sigma2: f64) -> Option<f64> {
     let b = dx * dvx + dz * dvz;
-    if b >= 0.0 {
-        return None;
-    }
     let c = dx * dx + dz * dz - sigma2;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
     let v2 = dvx * dvx + dvz * dvz;
     let d = b * b - v2 * c;
-    if d < 0.0 {
-        return None;
+    if crate::branchless::both(b < 0.0, d >= 0.0) {
+        Some(if c <= 0.0 { 0.0 } else { c / (d.sqrt() - b) })
+    } else {
+        None
     }
-    Some(c / (d.sqrt() - b))
 }
 
 /// Which wall of its cell a disk crosses next.
@@ -104,6 +104,55 @@ mod tests {
         // Overlapping: approaching collides now, receding is left alone.
         assert_eq!(pair_time(0.9, 0.0, -1.0, 0.0, 1.0), Some(0.0));
         assert_eq!(pair_time(0.9, 0.0, 1.0, 0.0, 1.0), None);
+    }
+
+    /// The root with its three early exits, as it was written until stop 18.
+    fn pair_time_by_cases(dx: f64, dz: f64, dvx: f64, dvz: f64, sigma2: f64) -> Option<f64> {
+        let b = dx * dvx + dz * dvz;
+        if b >= 0.0 {
+            return None;
+        }
+        let c = dx * dx + dz * dz - sigma2;
+        if c <= 0.0 {
+            return Some(0.0);
+        }
+        let v2 = dvx * dvx + dvz * dvz;
+        let d = b * b - v2 * c;
+        if d < 0.0 {
+            return None;
+        }
+        Some(c / (d.sqrt() - b))
+    }
+
+    #[test]
+    fn one_branch_gives_the_case_analysis_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(18);
+        let (mut hits, mut overlaps) = (0, 0);
+        for _ in 0..200_000 {
+            // Separations from overlapping to three diameters, some exactly head-on or at rest.
+            let mut v = [0.0; 4];
+            for x in &mut v {
+                *x = rng.random_range(-3.0..3.0);
+            }
+            if rng.random_bool(0.05) {
+                v[rng.random_range(0..4)] = 0.0;
+            }
+            let [dx, dz, dvx, dvz] = v;
+            let (ours, cases) = (
+                pair_time(dx, dz, dvx, dvz, 1.0),
+                pair_time_by_cases(dx, dz, dvx, dvz, 1.0),
+            );
+            assert_eq!(ours.map(f64::to_bits), cases.map(f64::to_bits), "{v:?}");
+            hits += usize::from(ours.is_some_and(|t| t > 0.0));
+            overlaps += usize::from(ours == Some(0.0));
+        }
+        // Both kinds of contact and both kinds of none were met.
+        assert!(hits > 20_000 && overlaps > 1_000, "{hits} {overlaps}");
+        // Not-a-number never gives a contact (the cases gave Some(NaN) there, which the
+        // neighbour scan ignored: NaN is never earlier).
+        assert_eq!(pair_time(f64::NAN, 0.5, -1.0, 0.0, 1.0), None);
+        assert_eq!(pair_time(2.0, 0.0, f64::NAN, 0.0, 1.0), None);
     }
 
     #[test]
