@@ -313,9 +313,10 @@ impl Cells {
     }
 
     /// Whether the 3×3 block around (col, row) reaches across a periodic edge of the box,
-    /// where separations need the minimum image. Elsewhere two disks of the block are at most
-    /// two cells apart (up to round-off) in each direction, less than half a period when
-    /// there are at least 5 columns (and, periodic in z, 5 rows), so the image is the identity.
+    /// where separations need the minimum image. Elsewhere a disk of the centre cell and any
+    /// disk of the block are less than two cells apart in each direction (up to round-off),
+    /// less than half a period when there are at least 5 columns (and, periodic in z, 5 rows),
+    /// so the image is the identity.
     #[inline]
     pub fn block_wraps(&self, col: usize, row: usize) -> bool {
         let edge = |k: usize, n: usize| n < 5 || k == 0 || k + 1 == n;
@@ -443,6 +444,56 @@ mod tests {
         seen.sort();
         assert_eq!(seen, vec![0, 1]);
         assert_eq!(cells.cell_of(3), (2, 9));
+    }
+
+    #[test]
+    fn the_minimum_image_is_needed_only_where_the_block_wraps() {
+        use crate::sim::minimum_image;
+        // Points across each cell (its lower edges, middle, and just below its upper edges),
+        // as stored: x in [0, L_x), z in [0, L_z) when periodic.
+        let points = |lo: f64, hi: f64| [lo, 0.5 * (lo + hi), lo + 0.999 * (hi - lo)];
+        for (width, height) in [
+            (7.0, Some(6.0)),
+            (5.5, None),
+            (4.0, Some(9.0)),
+            (9.0, Some(4.0)),
+        ] {
+            let cells = Cells::new(1, 1.0, width, height);
+            // (An open box's row 0 reaches down to −∞: its points are left out.)
+            let first_row = usize::from(!cells.periodic_z);
+            let (mut unwrapped, mut needed) = (0, 0);
+            for row in first_row..cells.nz {
+                for col in 0..cells.nx {
+                    let wraps = cells.block_wraps(col, row);
+                    unwrapped += usize::from(!wraps);
+                    let (x0, x1, z0, z1) = cells.bounds(col, row);
+                    // Every disk of the centre cell against every disk of the 3 × 3 block.
+                    let (block, n) = cells.block(col, row);
+                    for &c in &block[..n] {
+                        let (x0c, x1c, z0c, z1c) = cells.bounds(c % cells.nx, c / cells.nx);
+                        if z0c.is_infinite() {
+                            continue;
+                        }
+                        let pairs = |a: [f64; 3], b: [f64; 3]| {
+                            a.into_iter()
+                                .flat_map(move |u| b.into_iter().map(move |v| u - v))
+                        };
+                        for dx in pairs(points(x0, x1), points(x0c, x1c)) {
+                            for dz in pairs(points(z0, z1), points(z0c, z1c)) {
+                                let same = minimum_image(dx, cells.width) == dx
+                                    && minimum_image(dz, cells.height) == dz;
+                                assert!(wraps || same, "{width} {height:?} cell ({col}, {row})");
+                                needed += usize::from(!same);
+                            }
+                        }
+                    }
+                }
+            }
+            let narrow = cells.nx < 5 || (cells.periodic_z && cells.nz < 5);
+            assert_eq!(unwrapped == 0, narrow, "{width} {height:?}");
+            // Where the block wraps, the image does change some separations.
+            assert!(needed > 0, "{width} {height:?}");
+        }
     }
 
     #[test]
