@@ -33,13 +33,26 @@ pub enum Kind {
     Cell(Wall),
 }
 
-/// A disk's pending event.
+/// A disk's pending event. 32 bytes, aligned, so that reading one touches one cache line.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[repr(align(32))]
 pub struct Event {
     pub time: f64,
     pub kind: Kind,
     pub partner: u32,
     pub partner_count: u64,
+    /// The partner's cell (column, row) when the event was predicted, while looking ahead
+    /// (`sim/lookahead.rs`), else [`NO_CELL`]: a hint for prefetching, never read for the
+    /// dynamics, and not saved in checkpoints.
+    #[serde(skip, default = "no_cell")]
+    pub partner_cell: [u16; 2],
+}
+
+/// No cell hint.
+pub const NO_CELL: [u16; 2] = [u16::MAX; 2];
+
+fn no_cell() -> [u16; 2] {
+    NO_CELL
 }
 
 /// Counts over the whole run (warm-up included). 64-bit throughout.
@@ -339,6 +352,7 @@ impl Simulation {
             kind: Kind::None,
             partner: NONE,
             partner_count: 0,
+            partner_cell: NO_CELL,
         };
         let mut sim = Simulation {
             clock: Clock::new(floor.and_then(|f| f.period())),
@@ -495,8 +509,10 @@ impl Simulation {
             }
             self.pair_collision(i, j)?;
             self.predict(i, false)?;
+            self.note_partner_cell(i);
             self.prefetch_expected_cells();
             self.predict(j, false)?;
+            self.note_partner_cell(j);
             self.prefetch_expected_neighbours();
             Ok(())
         } else if let Kind::Cell(wall) = ev.kind {
@@ -517,6 +533,7 @@ impl Simulation {
     fn predict_staged(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
         self.prefetch_expected_cells();
         self.predict(i, touching_floor)?;
+        self.note_partner_cell(i);
         self.prefetch_expected_neighbours();
         Ok(())
     }
@@ -659,6 +676,7 @@ impl Simulation {
             kind: Kind::Cell(wall),
             partner: NONE,
             partner_count: 0,
+            partner_cell: NO_CELL,
         };
         // The earliest contact among the neighbours: its time and partner. Only a block at
         // the box's edge needs the minimum image; elsewhere it is the identity.
@@ -677,6 +695,7 @@ impl Simulation {
             kind: std::hint::select_unpredictable(pair, Kind::Pair, best.kind),
             partner: best_j,
             partner_count: std::hint::select_unpredictable(pair, self.disks[partner].count, 0),
+            partner_cell: NO_CELL,
         };
         if row == 0
             && let Some(floor) = self.floor()
@@ -688,6 +707,7 @@ impl Simulation {
                 kind: Kind::Floor,
                 partner: NONE,
                 partner_count: 0,
+                partner_cell: NO_CELL,
             };
         }
         if best.time.is_nan() {

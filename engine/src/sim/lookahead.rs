@@ -15,14 +15,16 @@
 //!    coordinates and its path up the tree;
 //! 2. after a collision's first prediction (before the only prediction of any other event,
 //!    which measured the same as after it): its 3 × 3 cells' counts and slots, its
-//!    partner's disk, cell coordinates and tree path;
-//! 3. after the last prediction: the disks in those cells, and the partner's cells.
+//!    partner's disk, cell coordinates and tree path, and the partner's 3 × 3 cells, found
+//!    from the cell its pending event names as a hint
+//!    ([`Event::partner_cell`](super::Event::partner_cell));
+//! 3. after the last prediction: the disks in its cells and in its partner's.
 //!
 //! Prefetches are hints: they read and change nothing, so no result depends on them (test
 //! `looking_ahead_changes_nothing`, engine/tests/conservation.rs). Measured in
 //! docs/bench/cache.md.
 
-use super::{Kind, Simulation};
+use super::{Kind, NO_CELL, Simulation, wrap};
 use crate::cells::NONE;
 use crate::prefetch;
 
@@ -66,16 +68,20 @@ impl Simulation {
     }
 
     /// Disk r's 3 × 3 cells (counts and slots), its partner's disk, cell coordinates and
-    /// tree path.
+    /// tree path, and the partner's 3 × 3 cells by the hint in r's event.
     #[inline(never)]
     fn prefetch_cells_of(&self, r: usize) {
         let (col, row) = self.cells.cell_of(r);
         self.cells.prefetch_block(col, row);
-        let p = self.events[r].partner;
+        let ev = &self.events[r];
+        let p = ev.partner;
         if p != NONE {
             prefetch::line(&self.disks[p as usize]);
             self.cells.prefetch_coords(p as usize);
             self.queue.prefetch_path(p as usize);
+            if let Some((col, row)) = self.hinted_cell(ev.partner_cell) {
+                self.cells.prefetch_block(col, row);
+            }
         }
     }
 
@@ -87,17 +93,52 @@ impl Simulation {
         }
     }
 
-    /// The disks in disk r's 3 × 3 cells, and its partner's cells.
+    /// The disks in disk r's 3 × 3 cells and in its partner's (by the hint).
     #[inline(never)]
     fn prefetch_neighbours_of(&self, r: usize) {
         let (col, row) = self.cells.cell_of(r);
         self.cells
             .for_neighbours(col, row, |j| prefetch::line(&self.disks[j]));
-        let p = self.events[r].partner;
-        if p != NONE {
-            let (col, row) = self.cells.cell_of(p as usize);
-            self.cells.prefetch_block(col, row);
+        let ev = &self.events[r];
+        if ev.partner != NONE
+            && let Some((col, row)) = self.hinted_cell(ev.partner_cell)
+        {
+            self.cells
+                .for_neighbours(col, row, |j| prefetch::line(&self.disks[j]));
         }
+    }
+
+    /// Writes the hint of disk i's new event (if looking ahead): outside `predict`, where
+    /// even an untaken call cost Fig. 1a 2.6% (docs/bench/cache.md).
+    #[inline(always)]
+    pub(super) fn note_partner_cell(&mut self, i: usize) {
+        if self.lookahead {
+            self.events[i].partner_cell = self.cell_hint(self.events[i].partner);
+        }
+    }
+
+    /// The cell of disk `partner` now, as the hint in a pair event: from its position (its
+    /// record is already loaded), not from its cell coordinates, which may miss the cache;
+    /// [`NO_CELL`] without a partner (`NONE`) or past the hint's 16 bits.
+    #[inline(never)]
+    fn cell_hint(&self, partner: u32) -> [u16; 2] {
+        if partner == NONE {
+            return NO_CELL;
+        }
+        let d = &self.disks[partner as usize];
+        let (x, z) = d.position_at(self.now, self.p.g);
+        let (col, row) = self.cells.locate(wrap(x, self.p.width), z);
+        match (u16::try_from(col), u16::try_from(row)) {
+            (Ok(col), Ok(row)) if row != u16::MAX => [col, row],
+            _ => NO_CELL,
+        }
+    }
+
+    /// A hint's cell, if it is one of the cells that exist.
+    #[inline(always)]
+    fn hinted_cell(&self, [col, row]: [u16; 2]) -> Option<(usize, usize)> {
+        let (col, row) = (usize::from(col), usize::from(row));
+        (col < self.cells.nx && row < self.cells.nz).then_some((col, row))
     }
 
     /// Looks ahead or not (by default from [`LOOKAHEAD_MIN_DISKS`] disks on, and again so
