@@ -48,6 +48,9 @@ pub struct Event {
     pub partner_cell: [u16; 2],
 }
 
+// One event per 32-byte slot, as the doc says (26 bytes of fields, padded by the alignment).
+const _: () = assert!(std::mem::size_of::<Event>() == 32);
+
 /// No cell hint.
 pub const NO_CELL: [u16; 2] = [u16::MAX; 2];
 

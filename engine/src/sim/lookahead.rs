@@ -99,10 +99,7 @@ impl Simulation {
         let (col, row) = self.cells.cell_of(r);
         self.cells
             .for_neighbours(col, row, |j| prefetch::line(&self.disks[j]));
-        let ev = &self.events[r];
-        if ev.partner != NONE
-            && let Some((col, row)) = self.hinted_cell(ev.partner_cell)
-        {
+        if let Some((col, row)) = self.hinted_cell(self.events[r].partner_cell) {
             self.cells
                 .for_neighbours(col, row, |j| prefetch::line(&self.disks[j]));
         }
@@ -134,11 +131,12 @@ impl Simulation {
         }
     }
 
-    /// A hint's cell, if it is one of the cells that exist.
+    /// A hint's cell, if it is a hint ([`NO_CELL`] is none: events without a partner carry
+    /// it) and one of the cells that exist.
     #[inline(always)]
-    fn hinted_cell(&self, [col, row]: [u16; 2]) -> Option<(usize, usize)> {
-        let (col, row) = (usize::from(col), usize::from(row));
-        (col < self.cells.nx && row < self.cells.nz).then_some((col, row))
+    fn hinted_cell(&self, hint: [u16; 2]) -> Option<(usize, usize)> {
+        let (col, row) = (usize::from(hint[0]), usize::from(hint[1]));
+        (hint != NO_CELL && col < self.cells.nx && row < self.cells.nz).then_some((col, row))
     }
 
     /// Looks ahead or not (by default from [`LOOKAHEAD_MIN_DISKS`] disks on, and again so
