@@ -17,11 +17,9 @@ use crate::predict::{self, Wall};
 use crate::queue::EventTree;
 use crate::spec::RunSpec;
 use crate::watchdog::{self, Watchdog};
-use scan::{Probe, Scan};
 use serde::{Deserialize, Serialize};
 
 mod lookahead;
-mod scan;
 pub use lookahead::LOOKAHEAD_MIN_DISKS;
 
 /// What a pending event is.
@@ -196,10 +194,7 @@ pub struct Simulation {
     queue: EventTree,
     /// Scratch for the disks around the one being predicted (no allocation per event).
     #[serde(skip)]
-    gathered: Vec<u32>,
-    /// The form of the neighbour scan this processor runs (`sim/scan.rs`).
-    #[serde(skip, default = "Scan::detect")]
-    scan: Scan,
+    scan: Vec<u32>,
     /// Whether the event loop looks one event ahead (`sim/lookahead.rs`).
     #[serde(skip)]
     lookahead: bool,
@@ -243,6 +238,59 @@ fn wrap(x: f64, w: f64) -> f64 {
 
 fn empty_tree() -> EventTree {
     EventTree::new(0)
+}
+
+/// The earliest contact of disk `me` (at local time `now`) with one of `candidates` before
+/// `horizon`: its time and partner, or (`horizon`, `NONE`). Disk `me` itself may be among
+/// the candidates and needs no test: every difference to itself is exactly 0, so b = 0 (or
+/// NaN, never earlier): not approaching.
+///
+/// `WRAP` takes the separations by the minimum image ([`minimum_image`]; an open box's
+/// height is +∞, where the image is the identity). Without it they are taken as they are,
+/// the same value wherever every candidate lies within half a period of `me`
+/// ([`Cells::block_wraps`] says where). The arithmetic of each pair is that of
+/// [`Disk::position_at`] and [`predict::pair_time`], written out to hoist the constants.
+///
+/// The root keeps one early exit (receding or missing, [`predict::pair_time`]), and
+/// `cell_exit` its case analysis: computing every root without branches halved the
+/// mispredictions and was as fast for N ≲ 10⁴, but ~25% slower at N = 10⁶, where the
+/// neighbours' loads miss the cache and a predicted branch lets the processor run ahead of
+/// them while a data dependence makes it wait; on the dense beds of Fig. 4 (N_B = 160,
+/// α_B = 0.2) it was 4% slower too (docs/bench/event_loop.md).
+#[inline(always)]
+fn earliest_contact<const WRAP: bool>(
+    p: &Params,
+    disks: &[Disk],
+    me: &Disk,
+    candidates: &[u32],
+    now: f64,
+    horizon: f64,
+) -> (f64, u32) {
+    let (g, half_g, sigma2, width, height) = (p.g, 0.5 * p.g, p.sigma2, p.width, p.height);
+    let (mut best_t, mut best_j) = (horizon, NONE);
+    for &j in candidates {
+        let dj = &disks[j as usize];
+        let dt = now - dj.t;
+        let xj = dj.x + dj.vx * dt;
+        let zj = dj.z + (dj.vz - half_g * dt) * dt;
+        let (dx, dz) = if WRAP {
+            (
+                minimum_image(me.x - xj, width),
+                minimum_image(me.z - zj, height),
+            )
+        } else {
+            (me.x - xj, me.z - zj)
+        };
+        let (dvx, dvz) = (me.vx - dj.vx, me.vz - (dj.vz - g * dt));
+        if let Some(tau) = predict::pair_time(dx, dz, dvx, dvz, sigma2) {
+            let t = now + tau;
+            if t < best_t {
+                best_t = t;
+                best_j = j;
+            }
+        }
+    }
+    (best_t, best_j)
 }
 
 /// A disk as observers see it: at the current time, x wrapped into [0, L_x).
@@ -316,8 +364,7 @@ impl Simulation {
             disks,
             cells,
             queue: EventTree::new(n),
-            gathered: Vec::new(),
-            scan: Scan::detect(),
+            scan: Vec::new(),
             lookahead: lookahead::by_default(n),
             expected: 0,
             now: 0.0,
@@ -636,17 +683,12 @@ impl Simulation {
         };
         // The earliest contact among the neighbours: its time and partner. Only a block at
         // the box's edge needs the minimum image; elsewhere it is the identity.
-        let n = self.cells.gather(col, row, &mut self.gathered).len();
-        let probe = Probe {
-            p: &self.p,
-            disks: &self.disks,
-            me: &d,
-            index: i as u32,
-            now,
-            horizon: best.time,
+        let scan = self.cells.gather(col, row, &mut self.scan);
+        let (best_t, best_j) = if self.cells.block_wraps(col, row) {
+            earliest_contact::<true>(&self.p, &self.disks, &d, scan, now, best.time)
+        } else {
+            earliest_contact::<false>(&self.p, &self.disks, &d, scan, now, best.time)
         };
-        let wraps = self.cells.block_wraps(col, row);
-        let (best_t, best_j) = probe.earliest(self.scan, wraps, &mut self.gathered, n);
         debug_assert!(best_j as usize != i, "a disk never collides with itself");
         // A pair event if a contact comes before the cell exit (chosen without a branch).
         let pair = best_j != NONE;
