@@ -103,6 +103,19 @@ pub fn fig1a() -> RunSpec {
     s
 }
 
+/// A bed of the Fig. 4 grid (`studies/paper.toml`): α_A = 1, N_B disks of restitution α_B.
+/// The grid's corners are its two regimes: B disks that cluster into a dense layer
+/// (N_B = 160, α_B = 0.2: the paper's costliest point, 1.3 events per collision, ~9 disks
+/// gathered per prediction) and a dilute, fluidised bed (N_B = 10, α_B = 0.9: ~20 events per
+/// collision once settled, nearly all cell crossings).
+pub fn fig4_bed(n_b: usize, alpha_b: f64) -> RunSpec {
+    let mut s = fig1a();
+    s.system.n_b = n_b;
+    s.system.alpha_a = 1.0;
+    s.system.alpha_b = alpha_b;
+    s
+}
+
 /// Elastic disks (one species, no gravity) in a square periodic box at area fraction `eta`.
 pub fn elastic_box(n: usize, eta: f64) -> RunSpec {
     RunSpec::periodic_box(n, eta, 1.0)
@@ -127,6 +140,20 @@ pub fn cases(quick: bool) -> Vec<Case> {
             spec: fig1a(),
             warmup: Warmup::Time(if quick { 25.0 } else { 500.0 }),
             collisions: budget,
+        },
+        Case {
+            name: "fig4 dense bed (N_B=160, alpha_B=0.2)".into(),
+            spec: fig4_bed(160, 0.2),
+            warmup: Warmup::Time(if quick { 25.0 } else { 300.0 }),
+            collisions: budget,
+        },
+        Case {
+            name: "fig4 dilute bed (N_B=10, alpha_B=0.9)".into(),
+            spec: fig4_bed(10, 0.9),
+            warmup: Warmup::Time(if quick { 25.0 } else { 300.0 }),
+            // ~20 events per collision once settled: a fifth of the collisions is as many
+            // events as the other beds make.
+            collisions: budget / 5,
         },
         Case {
             name: "elastic N=1024, eta=0.40, periodic".into(),
