@@ -332,8 +332,9 @@ impl Cells {
     #[inline]
     pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
         let cap = self.cap;
-        if buf.len() < 9 * cap {
-            buf.resize(9 * cap, NONE);
+        // Room for the 3 × 3 cells' slots, and 3 more for the four-lane scan's padding.
+        if buf.len() < 9 * cap + 3 {
+            buf.resize(9 * cap + 3, NONE);
         }
         let (block, cells) = self.block(col, row);
         let mut n = 0;

@@ -19,6 +19,7 @@ use crate::spec::RunSpec;
 use crate::watchdog::{self, Watchdog};
 use serde::{Deserialize, Serialize};
 
+mod avx;
 mod lookahead;
 pub use lookahead::LOOKAHEAD_MIN_DISKS;
 
@@ -195,6 +196,10 @@ pub struct Simulation {
     /// Scratch for the disks around the one being predicted (no allocation per event).
     #[serde(skip)]
     scan: Vec<u32>,
+    /// Whether the processor has AVX: the event loop then runs its instance compiled with
+    /// it, whose neighbour scan takes four disks at a time (`sim/avx.rs`).
+    #[serde(skip, default = "has_avx")]
+    avx: bool,
     /// Whether the event loop looks one event ahead (`sim/lookahead.rs`).
     #[serde(skip)]
     lookahead: bool,
@@ -235,6 +240,20 @@ fn wrap(x: f64, w: f64) -> f64 {
         x
     }
 }
+
+/// Whether this processor has AVX (x86-64 only).
+fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        return true;
+    }
+    false
+}
+
+/// From this many gathered disks (the disk itself included) a prediction scans them four
+/// at a time where the processor has AVX; fewer leave most of a group of four empty, and
+/// the scalar scan is faster (docs/bench/event_loop.md, "Stop 19").
+const FOUR_LANES_FROM: usize = 5;
 
 fn empty_tree() -> EventTree {
     EventTree::new(0)
@@ -365,6 +384,7 @@ impl Simulation {
             cells,
             queue: EventTree::new(n),
             scan: Vec::new(),
+            avx: has_avx(),
             lookahead: lookahead::by_default(n),
             expected: 0,
             now: 0.0,
@@ -426,6 +446,26 @@ impl Simulation {
     /// leaves the clock at `t`. Stopping does not alter the trajectory: a run advanced in
     /// many steps is bit-identical to one advanced in one.
     pub fn advance_to(&mut self, t: f64) -> Result<(), EngineError> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only where the processor has AVX (`has_avx`).
+            return unsafe { self.advance_avx(t) };
+        }
+        self.advance_with::<false>(t)
+    }
+
+    /// The event loop compiled with AVX, so that the four-lane scan inlines into it.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline(never)]
+    fn advance_avx(&mut self, t: f64) -> Result<(), EngineError> {
+        self.advance_with::<true>(t)
+    }
+
+    /// The event loop; `AVX` (true only inside `advance_avx`) selects the predictions whose
+    /// neighbour scan may take four disks at a time.
+    #[inline(always)]
+    fn advance_with<const AVX: bool>(&mut self, t: f64) -> Result<(), EngineError> {
         let mut target = t - self.clock.origin();
         loop {
             let (i, te) = self.queue.min();
@@ -442,7 +482,7 @@ impl Simulation {
             if self.lookahead {
                 self.expect_next(i);
             }
-            self.handle(i)?;
+            self.handle::<AVX>(i)?;
             if self.counters.events >= self.watchdog.next_check {
                 let now = self.time();
                 self.watchdog
@@ -500,7 +540,8 @@ impl Simulation {
     }
 
     /// Carries out disk i's pending event.
-    fn handle(&mut self, i: usize) -> Result<(), EngineError> {
+    #[inline(always)]
+    fn handle<const AVX: bool>(&mut self, i: usize) -> Result<(), EngineError> {
         // Tested in order of frequency (pairs, then cell crossings), not by `match`: that
         // compiles to a jump table, an indirect jump mispredicted most of the time.
         let ev = self.events[i];
@@ -508,34 +549,38 @@ impl Simulation {
             let j = ev.partner as usize;
             if self.disks[j].count != ev.partner_count {
                 self.counters.stale_events += 1;
-                return self.predict_staged(i, false);
+                return self.predict_staged::<AVX>(i, false);
             }
             self.pair_collision(i, j)?;
-            self.predict(i, false)?;
+            self.predict_in::<AVX>(i, false)?;
             self.note_partner_cell(i);
             self.prefetch_expected_cells();
-            self.predict(j, false)?;
+            self.predict_in::<AVX>(j, false)?;
             self.note_partner_cell(j);
             self.prefetch_expected_neighbours();
             Ok(())
         } else if let Kind::Cell(wall) = ev.kind {
             self.counters.cell_crossings += 1;
             self.cross(i, wall);
-            self.predict_staged(i, false)
+            self.predict_staged::<AVX>(i, false)
         } else if ev.kind == Kind::Floor {
             self.floor_collision(i)?;
-            self.predict_staged(i, true)
+            self.predict_staged::<AVX>(i, true)
         } else {
-            self.predict_staged(i, false)
+            self.predict_staged::<AVX>(i, false)
         }
     }
 
     /// [`Simulation::predict`] for an event that makes one prediction, between the two
     /// later stages of looking ahead.
     #[inline]
-    fn predict_staged(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
+    fn predict_staged<const AVX: bool>(
+        &mut self,
+        i: usize,
+        touching_floor: bool,
+    ) -> Result<(), EngineError> {
         self.prefetch_expected_cells();
-        self.predict(i, touching_floor)?;
+        self.predict_in::<AVX>(i, touching_floor)?;
         self.note_partner_cell(i);
         self.prefetch_expected_neighbours();
         Ok(())
@@ -666,9 +711,45 @@ impl Simulation {
         self.cells.move_to(i, col, row);
     }
 
+    /// [`Simulation::predict`] in the event loop's instance: compiled with AVX inside
+    /// `advance_avx`, the plain one otherwise.
+    #[inline(always)]
+    fn predict_in<const AVX: bool>(
+        &mut self,
+        i: usize,
+        touching_floor: bool,
+    ) -> Result<(), EngineError> {
+        #[cfg(target_arch = "x86_64")]
+        if AVX {
+            // SAFETY: AVX is true only inside `advance_avx`, which runs only where the
+            // processor has AVX.
+            return unsafe { self.predict_avx(i, touching_floor) };
+        }
+        self.predict(i, touching_floor)
+    }
+
     /// Predicts disk i's next event from now and files it in the queue. `touching_floor`
     /// says the disk has just been placed on the floor.
     fn predict(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
+        self.predict_with::<false>(i, touching_floor)
+    }
+
+    /// [`Simulation::predict`] compiled with AVX, the four-lane scan inlined.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline(never)]
+    fn predict_avx(&mut self, i: usize, touching_floor: bool) -> Result<(), EngineError> {
+        self.predict_with::<true>(i, touching_floor)
+    }
+
+    /// The body of [`Simulation::predict`]; `AVX` (true only inside `predict_avx`) scans
+    /// four neighbours at a time where there are at least [`FOUR_LANES_FROM`].
+    #[inline(always)]
+    fn predict_with<const AVX: bool>(
+        &mut self,
+        i: usize,
+        touching_floor: bool,
+    ) -> Result<(), EngineError> {
         let (now, g) = (self.now, self.p.g);
         self.disks[i].advance(now, g);
         let d = self.disks[i];
@@ -684,7 +765,17 @@ impl Simulation {
         // The earliest contact among the neighbours: its time and partner. Only a block at
         // the box's edge needs the minimum image; elsewhere it is the identity.
         let scan = self.cells.gather(col, row, &mut self.scan);
-        let (best_t, best_j) = if self.cells.block_wraps(col, row) {
+        let (best_t, best_j) = if AVX && scan.len() >= FOUR_LANES_FROM {
+            // Padded with the disk's own index (never approaching) to a multiple of four;
+            // `Cells::gather` leaves room for three more.
+            let n = scan.len();
+            self.scan[n..n + 3].fill(i as u32);
+            let c = &self.scan[..n.next_multiple_of(4)];
+            let wraps = self.cells.block_wraps(col, row);
+            // SAFETY: AVX is true only inside `predict_avx`, which runs only where the
+            // processor has AVX.
+            unsafe { avx::earliest_contact(wraps, &self.p, &self.disks, &d, c, now, best.time) }
+        } else if self.cells.block_wraps(col, row) {
             earliest_contact::<true>(&self.p, &self.disks, &d, scan, now, best.time)
         } else {
             earliest_contact::<false>(&self.p, &self.disks, &d, scan, now, best.time)
