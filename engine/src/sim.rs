@@ -454,7 +454,8 @@ impl Simulation {
         self.advance_with::<false>(t)
     }
 
-    /// The event loop compiled with AVX, so that the four-lane scan inlines into it.
+    /// The event loop's instance for processors with AVX (compiled with it): its
+    /// predictions are [`Simulation::predict_avx`]'s. One choice per call, none per event.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[inline(never)]
