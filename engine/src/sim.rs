@@ -198,6 +198,7 @@ pub struct Simulation {
     scan: Vec<u32>,
     /// Whether the processor has AVX: the event loop then runs its instance compiled with
     /// it, whose neighbour scan takes four disks at a time (`sim/avx.rs`).
+    #[cfg(target_arch = "x86_64")]
     #[serde(skip, default = "has_avx")]
     avx: bool,
     /// Whether the event loop looks one event ahead (`sim/lookahead.rs`).
@@ -241,13 +242,10 @@ fn wrap(x: f64, w: f64) -> f64 {
     }
 }
 
-/// Whether this processor has AVX (x86-64 only).
+/// Whether this processor has AVX.
+#[cfg(target_arch = "x86_64")]
 fn has_avx() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        return true;
-    }
-    false
+    std::arch::is_x86_feature_detected!("avx")
 }
 
 /// From this many gathered disks (the disk itself included) a prediction scans them four
@@ -384,6 +382,7 @@ impl Simulation {
             cells,
             queue: EventTree::new(n),
             scan: Vec::new(),
+            #[cfg(target_arch = "x86_64")]
             avx: has_avx(),
             lookahead: lookahead::by_default(n),
             expected: 0,
