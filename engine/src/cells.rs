@@ -292,15 +292,7 @@ impl Cells {
             col,
             if col + 1 == nx { 0 } else { col + 1 },
         ];
-        let (rows, first, end) = if self.periodic_z {
-            let below = if row == 0 { self.nz - 1 } else { row - 1 };
-            let above = if row + 1 == self.nz { 0 } else { row + 1 };
-            ([below, row, above], 0, 3)
-        } else {
-            let first = usize::from(row == 0);
-            let end = if row + 1 < self.nz { 3 } else { 2 };
-            ([row.wrapping_sub(1), row, row + 1], first, end)
-        };
+        let (rows, first, end) = self.block_rows(row);
         let mut out = [0; 9];
         let mut k = 0;
         for &r in &rows[first..end] {
@@ -310,6 +302,22 @@ impl Cells {
             }
         }
         (out, k)
+    }
+
+    /// The block's three rows around `row` (below, itself, above) and the range of them that
+    /// exists: rows wrap in a periodic box; in an open one the row below row 0 and rows not
+    /// yet grown are left out.
+    #[inline(always)]
+    fn block_rows(&self, row: usize) -> ([usize; 3], usize, usize) {
+        if self.periodic_z {
+            let below = if row == 0 { self.nz - 1 } else { row - 1 };
+            let above = if row + 1 == self.nz { 0 } else { row + 1 };
+            ([below, row, above], 0, 3)
+        } else {
+            let first = usize::from(row == 0);
+            let end = if row + 1 < self.nz { 3 } else { 2 };
+            ([row.wrapping_sub(1), row, row + 1], first, end)
+        }
     }
 
     /// Whether the 3×3 block around (col, row) reaches across a periodic edge of the box,
@@ -329,12 +337,19 @@ impl Cells {
     /// contacts is taken). Each cell's whole run of slots is copied (an empty cell's too)
     /// and the count advanced by its occupancy, so nothing branches on how many disks a
     /// cell holds.
+    ///
+    /// Away from the box's side walls, at the usual capacity, a row's three cells are one
+    /// run of slots and one of counts, each taken with one bounds check per row
+    /// ([`Cells::gather_rows`]); elsewhere the block's cells are listed one by one.
     #[inline]
     pub fn gather<'a>(&self, col: usize, row: usize, buf: &'a mut Vec<u32>) -> &'a [u32] {
         let cap = self.cap;
         // Room for the 3 × 3 cells' slots, and 3 more for the four-lane scan's padding.
         if buf.len() < 9 * cap + 3 {
             buf.resize(9 * cap + 3, NONE);
+        }
+        if cap == CHUNK && col >= 1 && col + 1 < self.nx {
+            return self.gather_rows(col, row, buf);
         }
         let (block, cells) = self.block(col, row);
         let mut n = 0;
@@ -356,6 +371,29 @@ impl Cells {
                     buf[n + k..n + k + CHUNK].copy_from_slice(&self.slots[from..from + CHUNK]);
                 }
                 n += self.count[c] as usize;
+            }
+        }
+        &buf[..n]
+    }
+
+    /// [`Cells::gather`] where the block's columns do not wrap (0 < col < nx − 1) and each
+    /// cell has `CHUNK` slots: per row, the three cells' 3·`CHUNK` slots and 3 counts are
+    /// contiguous. (Until stop 20 every gather first wrote the nine cells' flat indices to
+    /// a list, and each copy checked its bounds four times: ~300 instructions per gather,
+    /// 195 now, and a fifth of a dilute bed's time: docs/bench/event_loop.md, "Stop 20".)
+    #[inline]
+    fn gather_rows<'a>(&self, col: usize, row: usize, buf: &'a mut [u32]) -> &'a [u32] {
+        let (rows, first, end) = self.block_rows(row);
+        let mut n = 0;
+        for &r in &rows[first..end] {
+            let c = r * self.nx + col - 1;
+            let slots: &[u32; 3 * CHUNK] = self.slots[c * CHUNK..][..3 * CHUNK]
+                .try_into()
+                .expect("three cells' slots");
+            let count: &[u16; 3] = self.count[c..][..3].try_into().expect("three counts");
+            for k in 0..3 {
+                buf[n..][..CHUNK].copy_from_slice(&slots[k * CHUNK..][..CHUNK]);
+                n += count[k] as usize;
             }
         }
         &buf[..n]
@@ -535,6 +573,49 @@ mod tests {
         cells.for_neighbours(4, 20, |j| seen.push(j));
         assert_eq!(seen, vec![0, 4]);
         assert_eq!(order(&cells), expected[..expected.len() - 1]);
+    }
+
+    #[test]
+    fn every_gather_lists_the_block_in_scan_order() {
+        use rand::{RngExt, SeedableRng};
+        // Against `for_neighbours` (the block cell by cell): every cell of periodic and open
+        // boxes wide enough for the row-wise path and narrow ones (3 and 4 columns), with
+        // up to CHUNK disks per cell and, after one cell overflows, more.
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        for (width, height) in [(7.0, Some(6.0)), (6.0, None), (3.0, Some(3.0)), (4.0, None)] {
+            let n = 60;
+            let mut cells = Cells::new(n, 1.0, width, height);
+            for round in 0..2 {
+                for i in 0..n {
+                    let (nx, nz) = (cells.nx, cells.nz);
+                    let (col, row) = (rng.random_range(0..nx), rng.random_range(0..nz));
+                    if cells.cell_of(i).0 == NONE as usize {
+                        cells.insert(i, col, row);
+                    } else {
+                        cells.move_to(i, col, row);
+                    }
+                    // Full cells are left alone in the first round (the usual capacity).
+                    if round == 0 && cells.count[cells.index(col, row)] as usize == CHUNK {
+                        cells.remove(i);
+                    }
+                }
+                if round == 1 {
+                    for i in 0..=CHUNK {
+                        cells.move_to(i, 1, 1);
+                    }
+                    assert!(cells.cap > CHUNK);
+                }
+                let mut buf = vec![];
+                for row in 0..cells.nz {
+                    for col in 0..cells.nx {
+                        let mut expected = vec![];
+                        cells.for_neighbours(col, row, |j| expected.push(j as u32));
+                        let got = cells.gather(col, row, &mut buf);
+                        assert_eq!(got, expected, "{width} {height:?} ({col}, {row})");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
