@@ -385,7 +385,14 @@ impl Cells {
     fn gather_rows<'a>(&self, col: usize, row: usize, buf: &'a mut [u32]) -> &'a [u32] {
         let (rows, first, end) = self.block_rows(row);
         let mut n = 0;
-        for &r in &rows[first..end] {
+        // Always three rows, so that the loop's end is not a branch on whether the block is
+        // clipped (an open box's row 0, where most disks are, has two): a row that does not
+        // exist reads the centre row instead, and counts for nothing (its slots are copied
+        // past the end, where the next copy or nothing reads them).
+        for (m, &r) in rows.iter().enumerate() {
+            let exists = (first..end).contains(&m);
+            let r = std::hint::select_unpredictable(exists, r, row);
+            let keep = usize::from(exists).wrapping_neg();
             let c = r * self.nx + col - 1;
             let slots: &[u32; 3 * CHUNK] = self.slots[c * CHUNK..][..3 * CHUNK]
                 .try_into()
@@ -393,7 +400,7 @@ impl Cells {
             let count: &[u16; 3] = self.count[c..][..3].try_into().expect("three counts");
             for k in 0..3 {
                 buf[n..][..CHUNK].copy_from_slice(&slots[k * CHUNK..][..CHUNK]);
-                n += count[k] as usize;
+                n += count[k] as usize & keep;
             }
         }
         &buf[..n]
