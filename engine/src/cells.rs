@@ -380,7 +380,7 @@ impl Cells {
     /// cell has `CHUNK` slots: per row, the three cells' 3·`CHUNK` slots and 3 counts are
     /// contiguous. (Until stop 20 every gather first wrote the nine cells' flat indices to
     /// a list, and each copy checked its bounds four times: ~300 instructions per gather,
-    /// 195 now, and a fifth of a dilute bed's time: docs/bench/event_loop.md, "Stop 20".)
+    /// a fifth of a dilute bed's time; under 200 now. docs/bench/event_loop.md, "Stop 20".)
     #[inline]
     fn gather_rows<'a>(&self, col: usize, row: usize, buf: &'a mut [u32]) -> &'a [u32] {
         let (rows, first, end) = self.block_rows(row);
