@@ -596,15 +596,19 @@ mod tests {
                 for i in 0..n {
                     let (nx, nz) = (cells.nx, cells.nz);
                     let (col, row) = (rng.random_range(0..nx), rng.random_range(0..nz));
+                    // In the first round a full cell takes no more (the usual capacity, with
+                    // cells of every count up to CHUNK).
+                    if round == 0 && cells.count[cells.index(col, row)] as usize == CHUNK {
+                        continue;
+                    }
                     if cells.cell_of(i).0 == NONE as usize {
                         cells.insert(i, col, row);
                     } else {
                         cells.move_to(i, col, row);
                     }
-                    // Full cells are left alone in the first round (the usual capacity).
-                    if round == 0 && cells.count[cells.index(col, row)] as usize == CHUNK {
-                        cells.remove(i);
-                    }
+                }
+                if round == 0 {
+                    assert!(cells.cap == CHUNK && cells.count.contains(&(CHUNK as u16)));
                 }
                 if round == 1 {
                     for i in 0..=CHUNK {
