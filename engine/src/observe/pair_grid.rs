@@ -159,25 +159,18 @@ impl Grid {
         height: Option<f64>,
         sink: &mut impl PairSink,
     ) {
-        let mut pass = Pass {
-            grid: self,
-            r2: r_cut * r_cut,
-            height,
-            hits: Vec::new(),
-            n_hits: 0,
-        };
         let n = self.order.len();
+        let mut pass = Pass::new(self, r_cut, height);
         if self.reach == 0 {
             for a in 0..n {
+                pass.start();
                 for b in a + 1..n {
                     let dx = minimum_image(self.xs[b] - self.xs[a], width);
                     let dz = self.zs[b] - self.zs[a];
                     let dz = height.map_or(dz, |h| minimum_image(dz, h));
-                    let d2 = dx * dx + dz * dz;
-                    if d2 < pass.r2 {
-                        pass.report(a, b, dz, d2, sink);
-                    }
+                    pass.candidate(b, dx, dz);
                 }
+                pass.report(a, sink);
             }
             return;
         }
@@ -199,19 +192,19 @@ impl Grid {
                     // `reach` cells to its right, and the 2·reach + 1 cells centred on its
                     // column in each row above. Each run of cells of one row is one
                     // contiguous range of disks (split where it wraps across the edge).
-                    pass.n_hits = 0;
+                    pass.start();
                     let own_row = self.runs(cz, cx as isize, hi, width);
                     for (i, (cells, sx)) in own_row.enumerate() {
                         // The first run starts at a's own cell (it cannot wrap: cx ≥ 0).
                         let first = if i == 0 { a + 1 } else { cells.start };
-                        pass.collect(a, first..cells.end, sx, 0.0);
+                        pass.run(a, first..cells.end, sx, 0.0);
                     }
                     for (oz, sz) in rows_above.clone() {
                         for (cells, sx) in self.runs(oz, lo, hi, width) {
-                            pass.collect(a, cells, sx, sz);
+                            pass.run(a, cells, sx, sz);
                         }
                     }
-                    pass.report_hits(a, sink);
+                    pass.report(a, sink);
                 }
             }
         }
@@ -249,76 +242,92 @@ impl Grid {
 /// What receives the pairs of [`Grid::for_pairs`]. A trait rather than a closure so that
 /// the receiver's `#[inline(always)]` puts its work inside the pair loop.
 pub(super) trait PairSink {
-    /// The pair at grid positions (a, b), distance r, midpoint height z_mid.
-    fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64);
+    /// Disk a's partners (grid positions, as [`Grid::members`]), each closer than r_cut:
+    /// positions `b`, distances `r` and their midpoints' heights `z_mid`, one slice each, of
+    /// equal lengths. Given all at once, so that the receiver can work through them in
+    /// loops that vectorise.
+    fn pairs(&mut self, a: usize, b: &[u32], r: &[f64], z_mid: &[f64]);
 }
 
-/// A candidate partner that passed the distance test: position, z_b − z_a, r².
-#[derive(Debug, Default, Clone, Copy)]
-struct Hit {
-    b: u32,
-    dz: f64,
-    d2: f64,
-}
-
-/// One sample's pair search over a built [`Grid`].
+/// One sample's pair search over a built [`Grid`], disk by disk, in arrays reused from disk
+/// to disk: the current disk's partners closer than r_cut, found without a branch per
+/// candidate (each is written, and kept by advancing the count when it passes; about half
+/// do, a branch on it would be mispredicted often), then their distances and midpoints in
+/// a loop that vectorises.
 struct Pass<'a> {
     grid: &'a Grid,
     r2: f64,
     height: Option<f64>,
-    /// The current disk's partners found so far, `hits[..n_hits]` (the rest is scratch).
-    hits: Vec<Hit>,
-    n_hits: usize,
+    /// The current disk's partners so far, `[..n]`, and scratch beyond: position, z_b − z_a
+    /// (then the midpoint's height), r² (then r). One slot per disk: a disk's candidates
+    /// are distinct, and the last one written may be one that failed.
+    b: Vec<u32>,
+    dz: Vec<f64>,
+    d2: Vec<f64>,
+    n: usize,
 }
 
-impl Pass<'_> {
-    /// Adds to the hits of disk `a` (a position in the grid's order) each disk at
-    /// positions `others` closer than r_cut, the separation shifted by `sx`, `sz` (0 or
-    /// ± the period: the minimum image, found per run of cells rather than per pair).
-    /// Without a branch per candidate: each is written, and kept by advancing the count
-    /// when it passes (about half do, a branch on it would be mispredicted often).
+impl<'a> Pass<'a> {
+    fn new(grid: &'a Grid, r_cut: f64, height: Option<f64>) -> Pass<'a> {
+        let n = grid.order.len();
+        Pass {
+            grid,
+            r2: r_cut * r_cut,
+            height,
+            b: vec![0; n],
+            dz: vec![0.0; n],
+            d2: vec![0.0; n],
+            n: 0,
+        }
+    }
+
+    /// Begins the next disk's partners.
+    fn start(&mut self) {
+        self.n = 0;
+    }
+
+    /// Takes the disk at position b, at separation (dx, dz) from the current disk, if it is
+    /// closer than r_cut.
     #[inline(always)]
-    fn collect(&mut self, a: usize, others: std::ops::Range<usize>, sx: f64, sz: f64) {
+    fn candidate(&mut self, b: usize, dx: f64, dz: f64) {
+        let (n, d2) = (self.n, dx * dx + dz * dz);
+        self.b[n] = b as u32;
+        self.dz[n] = dz;
+        self.d2[n] = d2;
+        self.n = n + usize::from(d2 < self.r2);
+    }
+
+    /// Takes those of the disks at positions `others` closer than r_cut to disk `a` (a
+    /// position in the grid's order), their separations shifted by `sx`, `sz` (0 or ± the
+    /// period: the minimum image, found per run of cells rather than per pair).
+    #[inline(always)]
+    fn run(&mut self, a: usize, others: std::ops::Range<usize>, sx: f64, sz: f64) {
         let g = self.grid;
         let (xa, za) = (g.xs[a], g.zs[a]);
-        let needed = self.n_hits + others.len();
-        if self.hits.len() < needed {
-            self.hits.resize(needed, Hit::default());
-        }
         let start = others.start;
         let (xs, zs) = (&g.xs[others.clone()], &g.zs[others]);
-        let mut n = self.n_hits;
         for (k, (&xb, &zb)) in xs.iter().zip(zs).enumerate() {
-            let (dx, dz) = ((xb - xa) + sx, (zb - za) + sz);
-            let d2 = dx * dx + dz * dz;
-            self.hits[n] = Hit {
-                b: (start + k) as u32,
-                dz,
-                d2,
-            };
-            n += usize::from(d2 < self.r2);
-        }
-        self.n_hits = n;
-    }
-
-    /// Reports disk `a`'s collected hits in the order found.
-    #[inline(always)]
-    fn report_hits(&self, a: usize, sink: &mut impl PairSink) {
-        for h in &self.hits[..self.n_hits] {
-            self.report(a, h.b as usize, h.dz, h.d2, sink);
+            self.candidate(start + k, (xb - xa) + sx, (zb - za) + sz);
         }
     }
 
-    /// Reports the pair at positions (a, b), closer than r_cut, with z_b − z_a = dz and
-    /// squared distance d2: the midpoint wrapped into a periodic box.
+    /// Reports disk `a`'s partners, in the order found, with their distances and their
+    /// midpoints' heights (wrapped into a periodic box).
     #[inline(always)]
-    fn report(&self, a: usize, b: usize, dz: f64, d2: f64, sink: &mut impl PairSink) {
-        let g = self.grid;
-        let mut z_mid = g.zs[a] + 0.5 * dz;
+    fn report(&mut self, a: usize, sink: &mut impl PairSink) {
+        let n = self.n;
+        let za = self.grid.zs[a];
+        let (r, z_mid) = (&mut self.d2[..n], &mut self.dz[..n]);
+        for (r, z) in r.iter_mut().zip(z_mid.iter_mut()) {
+            *r = r.sqrt();
+            *z = za + 0.5 * *z;
+        }
         if let Some(h) = self.height {
-            z_mid = z_mid.rem_euclid(h);
+            for z in z_mid.iter_mut() {
+                *z = z.rem_euclid(h);
+            }
         }
-        sink.pair(a, b, d2.sqrt(), z_mid);
+        sink.pairs(a, &self.b[..n], r, z_mid);
     }
 }
 
@@ -330,8 +339,10 @@ mod tests {
     struct Each<F>(F);
 
     impl<F: FnMut(usize, usize, f64, f64)> PairSink for Each<F> {
-        fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
-            (self.0)(a, b, r, z_mid)
+        fn pairs(&mut self, a: usize, b: &[u32], r: &[f64], z_mid: &[f64]) {
+            for ((&b, &r), &z_mid) in b.iter().zip(r).zip(z_mid) {
+                (self.0)(a, b as usize, r, z_mid)
+            }
         }
     }
 

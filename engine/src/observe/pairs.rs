@@ -71,31 +71,17 @@ impl Histogram {
         }
     }
 
-    /// The slab of a pair whose midpoint is at height z_mid, ⌊z_mid·(1/slab)⌋, if below the
-    /// top (`inv_slab` = 1/slab: see [`Histogram::bin_of`] on the multiplication).
+    /// The slab of a disk at height z, ⌊z·(1/slab)⌋, if below the top (`inv_slab` = 1/slab).
     #[inline]
-    fn slab_of(&self, z_mid: f64, inv_slab: f64) -> Option<usize> {
+    fn slab_of(&self, z: f64, inv_slab: f64) -> Option<usize> {
         // For q ≥ 0, `q as u32` is ⌊q⌋ (a saturating cast, cheaper than to usize, where
         // `floor` is a libm call on baseline x86-64); NaN fails `q >= 0`.
-        let s = z_mid * inv_slab;
+        let s = z * inv_slab;
         if !(s >= 0.0) {
             return None;
         }
         let s = s as u32 as usize;
         (s < self.n_slabs).then_some(s)
-    }
-
-    /// The r bin of a pair at distance r, ⌊(r − σ)·(1/Δr)⌋ clamped to [0, n_r), if r < r_max
-    /// (`inv_dr` = 1/Δr). A multiplication, not a division: the division's latency lay on
-    /// the pair loop's critical path (4% of a Fig. 1a run with every observable). The two
-    /// can differ only for a distance within an ulp of a bin edge.
-    #[inline]
-    fn bin_of(&self, r: f64, sigma: f64, inv_dr: f64) -> Option<usize> {
-        if r >= self.r_max {
-            return None;
-        }
-        // r < r_max bounds k; overlapping disks (r < σ) count in the first bin.
-        Some((((r - sigma) * inv_dr).max(0.0) as u32 as usize).min(self.n_r - 1))
     }
 
     fn r_centre(&self, k: usize, sigma: f64) -> f64 {
@@ -124,6 +110,8 @@ pub struct PairObserver {
     scratch_g: Vec<f64>,
     #[serde(skip)]
     scratch_t: Vec<f64>,
+    #[serde(skip)]
+    scratch_slots: Vec<u32>,
     #[serde(skip)]
     grid: Grid,
 }
@@ -165,6 +153,7 @@ impl PairObserver {
             profile: ProfileAccumulator::new(spec, NORM_BIN * s.diameter, profile_extent(spec)),
             scratch_g: Vec::new(),
             scratch_t: Vec::new(),
+            scratch_slots: Vec::new(),
             grid: Grid::default(),
         })
     }
@@ -178,7 +167,13 @@ impl PairObserver {
 
 /// Index of the count of pair type `p` (0 AA, 1 AB, 2 BB) in slab s, bin k.
 fn g_index(h: &Histogram, s: usize, p: usize, k: usize) -> usize {
-    s * (3 * h.n_r + 2) + p * h.n_r + k
+    g_slot(h.n_r, s, p, k)
+}
+
+/// The g layout for `n_r` bins: per slab, 3 pair types × n_r bins, then ⟨N_A⟩, ⟨N_B⟩.
+#[inline(always)]
+fn g_slot(n_r: usize, s: usize, p: usize, k: usize) -> usize {
+    s * (3 * n_r + 2) + p * n_r + k
 }
 
 /// Index of ⟨N_μ⟩ in slab s (disks whose centre is in the slab).
@@ -193,62 +188,146 @@ fn occupied(h: &Histogram, rs: &Resamples, s: usize) -> bool {
 
 /// Index of sum `q` for μ around ν (combo = 2μ + ν) in slab s, bin k.
 fn t_index(h: &Histogram, s: usize, combo: usize, k: usize, q: usize) -> usize {
-    ((s * 4 + combo) * h.n_r + k) * T_SUMS + q
+    t_slot(h.n_r, s, combo, k) + q
+}
+
+/// The radial-temperature layout for `n_r` bins: per slab, 4 combinations × n_r bins ×
+/// [`T_SUMS`] sums; the index of the first sum.
+#[inline(always)]
+fn t_slot(n_r: usize, s: usize, combo: usize, k: usize) -> usize {
+    ((s * 4 + combo) * n_r + k) * T_SUMS
+}
+
+/// Where the pair loop counts a pair in one histogram, read once per sample: the index of
+/// its slot (slab and r bin, for pair type 0) without a branch. A pair outside the histogram
+/// (midpoint below z = 0 or above the top slab, r ≥ r_max) is counted in a spare slab past
+/// the last, which the sample's scratch holds and never reports (`PairObserver::sample`):
+/// that replaces the tests that decided whether to count, and their branches.
+#[derive(Debug, Clone, Copy)]
+struct Binner {
+    sigma: f64,
+    /// 1/slab and 1/Δr: multiplications, not divisions, whose latency lay on the pair
+    /// loop's critical path (4% of a Fig. 1a run with every observable). A multiplication
+    /// and a division differ only for a value within an ulp of a bin edge.
+    inv_slab: f64,
+    inv_dr: f64,
+    r_max: f64,
+    /// Slabs reported (slab `n_slabs` is the spare) and the last r bin, n_r − 1, as floats
+    /// (compared and clamped before the conversion to an integer).
+    n_slabs: f64,
+    last_bin: f64,
+    /// The distance in the layout between consecutive slabs, and consecutive r bins.
+    slab_stride: i32,
+    bin_stride: i32,
+}
+
+impl Binner {
+    /// The binner of histogram `h` whose layout puts slab s, bin k of pair type 0 at
+    /// `slot(s, k)`.
+    fn new(h: &Histogram, sigma: f64, slot: impl Fn(usize, usize) -> usize) -> Binner {
+        let stride = |i: usize| i32::try_from(i).expect("a histogram of < 2³¹ values");
+        Binner {
+            sigma,
+            inv_slab: 1.0 / h.slab,
+            inv_dr: 1.0 / h.dr,
+            r_max: h.r_max,
+            n_slabs: h.n_slabs as f64,
+            last_bin: (h.n_r - 1) as f64,
+            slab_stride: stride(slot(1, 0)),
+            bin_stride: stride(slot(0, 1)),
+        }
+    }
+
+    /// The slot of a pair at distance r whose midpoint is at height z_mid: slab
+    /// ⌊z_mid/slab⌋, or the spare `n_slabs` if that is outside [0, n_slabs) or r ≥ r_max,
+    /// and bin ⌊(r − σ)/Δr⌋ clamped to [0, n_r) (overlapping disks, r < σ, count in the
+    /// first). Comparisons and clamps on floats, then one conversion of each (in range: a
+    /// truncation, which is ⌊·⌋ for values ≥ 0), so that a loop of these vectorises.
+    #[inline(always)]
+    fn slot(&self, r: f64, z_mid: f64) -> u32 {
+        let q = z_mid * self.inv_slab;
+        // `&`, not `&&`: three flags, no branch. NaN fails every comparison.
+        let inside = (q >= 0.0) & (q < self.n_slabs) & (r < self.r_max);
+        let s = if inside { q } else { self.n_slabs };
+        // `max` takes 0 for a NaN.
+        let x = ((r - self.sigma) * self.inv_dr).max(0.0).min(self.last_bin);
+        // SAFETY: s ∈ [0, n_slabs] and x ∈ [0, n_r − 1] are finite and fit in i32 (the
+        // strides were checked to), so the conversions are defined; the unchecked ones
+        // are single instructions, where `as` adds the tests for saturation and NaN.
+        let (s, k) = unsafe { (s.to_int_unchecked::<i32>(), x.to_int_unchecked::<i32>()) };
+        (s * self.slab_stride + k * self.bin_stride) as u32
+    }
+
+    /// Values in a sample's scratch for this histogram: `dim` reported, then the spare slab.
+    fn scratch_len(dim: usize, h: &Histogram) -> usize {
+        dim + dim / h.n_slabs
+    }
 }
 
 /// One sample's histograms as the pair pass fills them.
 struct Tally<'a> {
-    sigma: f64,
-    g: Option<&'a Histogram>,
-    t: Option<&'a Histogram>,
-    shared_slabs: bool,
-    /// (1/slab, 1/Δr) of each histogram.
-    inv_g: (f64, f64),
-    inv_t: (f64, f64),
+    /// Each histogram's binner and number of r bins.
+    g: Option<(Binner, usize)>,
+    t: Option<(Binner, usize)>,
     members: &'a [Member],
     species: &'a [u8],
+    /// The sample's g and radial-temperature sums, each with its spare slab.
     sg: &'a mut [f64],
     st: &'a mut [f64],
+    /// Where each of the current disk's pairs falls, for pair type (or combination) 0.
+    slots: &'a mut Vec<u32>,
 }
 
 impl PairSink for Tally<'_> {
-    /// Counts the pair at grid positions (a, b), distance r, midpoint height z_mid, in g
-    /// and adds each disk's velocity, around the other, to the radial-temperature sums.
-    /// Inlined into the pair loop (a call per pair would cost its spills and its latency).
+    /// Counts disk a's pairs with the disks at grid positions `b`, distances `r`, midpoint
+    /// heights `z_mid`, in g, and adds each disk's velocity, around the other, to the
+    /// radial-temperature sums. Per histogram, first where each pair falls (a loop without
+    /// a branch, which vectorises), then the additions in the order of the pairs.
     #[inline(always)]
-    fn pair(&mut self, a: usize, b: usize, r: f64, z_mid: f64) {
-        let (sa, sb) = (self.species[a], self.species[b]);
-        let slab_g = self.g.and_then(|h| h.slab_of(z_mid, self.inv_g.0));
-        if let (Some(h), Some(s)) = (self.g, slab_g)
-            && let Some(k) = h.bin_of(r, self.sigma, self.inv_g.1)
-        {
-            self.sg[g_index(h, s, (sa + sb) as usize, k)] += 1.0;
+    fn pairs(&mut self, a: usize, b: &[u32], r: &[f64], z_mid: &[f64]) {
+        let n = b.len();
+        if self.slots.len() < n {
+            self.slots.resize(n, 0);
         }
-        if let Some(h) = self.t
-            && let Some(s) = if self.shared_slabs {
-                slab_g
-            } else {
-                h.slab_of(z_mid, self.inv_t.0)
+        let sa = self.species[a];
+        if let Some((g, n_r)) = self.g {
+            let slots = &mut self.slots[..n];
+            for (slot, (&r, &z)) in slots.iter_mut().zip(r.iter().zip(z_mid)) {
+                *slot = g.slot(r, z);
             }
-            && let Some(k) = h.bin_of(r, self.sigma, self.inv_t.1)
-        {
-            let (va, vb) = (self.members[a].sums, self.members[b].sums);
-            let mut add = |combo: usize, v: [f64; T_SUMS]| {
-                let c = t_index(h, s, combo, k, 0);
-                let sums: &mut [f64; T_SUMS] = (&mut self.st[c..c + T_SUMS])
-                    .try_into()
-                    .expect("T_SUMS slots");
-                for (sum, v) in sums.iter_mut().zip(v) {
-                    *sum += v;
+            for (&slot, &b) in slots.iter().zip(b) {
+                let p = (sa + self.species[b as usize]) as usize;
+                self.sg[slot as usize + p * n_r] += 1.0;
+            }
+        }
+        if let Some((t, n_r)) = self.t {
+            let slots = &mut self.slots[..n];
+            for (slot, (&r, &z)) in slots.iter_mut().zip(r.iter().zip(z_mid)) {
+                *slot = t.slot(r, z);
+            }
+            let va = self.members[a].sums;
+            // Consecutive combinations' sums are n_r bins apart.
+            let combo_stride = t_slot(n_r, 0, 1, 0);
+            for (&slot, &b) in slots.iter().zip(b) {
+                let (b, sb) = (b as usize, self.species[b as usize]);
+                let vb = self.members[b].sums;
+                let mut add = |combo: usize, v: [f64; T_SUMS]| {
+                    let c = slot as usize + combo * combo_stride;
+                    let sums: &mut [f64; T_SUMS] = (&mut self.st[c..c + T_SUMS])
+                        .try_into()
+                        .expect("T_SUMS slots");
+                    for (sum, v) in sums.iter_mut().zip(v) {
+                        *sum += v;
+                    }
+                };
+                if sa == sb {
+                    // Both disks add to the same sums (μ = ν): their sum at once, so the
+                    // second addition does not wait for the first one's store.
+                    add(3 * sa as usize, std::array::from_fn(|q| va[q] + vb[q]));
+                } else {
+                    add(2 * sa as usize + sb as usize, va);
+                    add(2 * sb as usize + sa as usize, vb);
                 }
-            };
-            if sa == sb {
-                // Both disks add to the same sums (μ = ν): their sum at once, so the second
-                // addition does not wait for the first one's store.
-                add(3 * sa as usize, std::array::from_fn(|q| va[q] + vb[q]));
-            } else {
-                add(2 * sa as usize + sb as usize, va);
-                add(2 * sb as usize + sa as usize, vb);
             }
         }
     }
@@ -265,7 +344,8 @@ impl Observable for PairObserver {
         let (width, height) = (self.width, self.height);
         if let Some((h, series)) = &self.g {
             self.scratch_g.clear();
-            self.scratch_g.resize(series.dim(), 0.0);
+            self.scratch_g
+                .resize(Binner::scratch_len(series.dim(), h), 0.0);
             // Disks by the slab of their centre, binned as the pairs' midpoints are.
             let inv_slab = 1.0 / h.slab;
             for d in f.disks {
@@ -274,33 +354,35 @@ impl Observable for PairObserver {
                 }
             }
         }
-        if let Some((_, series)) = &self.t {
+        if let Some((h, series)) = &self.t {
             self.scratch_t.clear();
-            self.scratch_t.resize(series.dim(), 0.0);
+            self.scratch_t
+                .resize(Binner::scratch_len(series.dim(), h), 0.0);
         }
         let r_cut = self.r_cut();
         self.grid.build(f.disks, r_cut, width, height);
-        let g = self.g.as_ref().map(|(h, _)| h);
-        let t = self.t.as_ref().map(|(h, _)| h);
         let mut tally = Tally {
-            sigma,
-            g,
-            t,
-            // The default histograms share their slabs: the slab is then found once.
-            shared_slabs: matches!((g, t), (Some(g), Some(t)) if g.slab == t.slab),
-            inv_g: g.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
-            inv_t: t.map_or((0.0, 0.0), |h| (1.0 / h.slab, 1.0 / h.dr)),
+            g: self
+                .g
+                .as_ref()
+                .map(|(h, _)| (Binner::new(h, sigma, |s, k| g_slot(h.n_r, s, 0, k)), h.n_r)),
+            t: self
+                .t
+                .as_ref()
+                .map(|(h, _)| (Binner::new(h, sigma, |s, k| t_slot(h.n_r, s, 0, k)), h.n_r)),
             members: self.grid.members(),
             species: self.grid.species(),
             sg: &mut self.scratch_g,
             st: &mut self.scratch_t,
+            slots: &mut self.scratch_slots,
         };
         self.grid.for_pairs(r_cut, width, height, &mut tally);
+        // The reported slabs, without the spare.
         if let Some((_, series)) = &mut self.g {
-            series.push(&self.scratch_g);
+            series.push(&self.scratch_g[..series.dim()]);
         }
         if let Some((_, series)) = &mut self.t {
-            series.push(&self.scratch_t);
+            series.push(&self.scratch_t[..series.dim()]);
         }
     }
 
@@ -760,6 +842,72 @@ mod tests {
                     assert!(
                         (got - want).abs() <= 1e-12 * want.abs(),
                         "slab {s}, combination {combo}, bin {k}: {got} against {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// `Binner::slot` against the definition, for both layouts: in the histogram, the
+    /// slot of slab ⌊z_mid/slab⌋ and bin ⌊(r − σ)/Δr⌋ clamped to [0, n_r); outside it
+    /// (midpoint below 0 or above the top slab, r ≥ r_max, NaN), a slot of the spare slab,
+    /// inside the scratch. Random pairs and the edges: bin and slab boundaries, r < σ,
+    /// r = r_max, NaN and infinities.
+    #[test]
+    fn binner_counts_outside_pairs_in_the_spare_slab() {
+        let spec =
+            RunSpec::from_toml_str("[observables]\npair_correlation = {}\n").expect("a valid spec");
+        let sigma = spec.system.diameter;
+        let h = Histogram::new(&spec, 10.0, 6.0, 0.05);
+        let top = h.slab * h.n_slabs as f64;
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+        let mut cases: Vec<(f64, f64)> = (0..20_000)
+            .map(|_| {
+                (
+                    rng.random::<f64>() * 7.0,
+                    rng.random::<f64>() * (top + 20.0) - 10.0,
+                )
+            })
+            .collect();
+        let edges = [
+            0.0,
+            sigma,
+            1.05,
+            5.95,
+            6.0,
+            h.slab,
+            top - h.slab,
+            top,
+            -0.0,
+            -1e-300,
+        ];
+        for &a in &edges {
+            for &b in &edges {
+                cases.push((a, b));
+            }
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            cases.extend([(bad, 5.0), (2.0, bad), (bad, bad)]);
+        }
+        let layouts: [(usize, fn(usize, usize, usize) -> usize); 2] = [
+            (3 * h.n_r + 2, |n_r, s, k| g_slot(n_r, s, 0, k)),
+            (4 * h.n_r * T_SUMS, |n_r, s, k| t_slot(n_r, s, 0, k)),
+        ];
+        for (per_slab, slot) in layouts {
+            let binner = Binner::new(&h, sigma, |s, k| slot(h.n_r, s, k));
+            let len = Binner::scratch_len(per_slab * h.n_slabs, &h);
+            for &(r, z_mid) in &cases {
+                let got = binner.slot(r, z_mid) as usize;
+                let q = z_mid * (1.0 / h.slab);
+                let inside = r < h.r_max && q >= 0.0 && q.floor() < h.n_slabs as f64;
+                if inside {
+                    let k = ((r - sigma) * (1.0 / h.dr)).max(0.0).floor() as usize;
+                    let want = slot(h.n_r, q.floor() as usize, k.min(h.n_r - 1));
+                    assert_eq!(got, want, "r = {r}, z_mid = {z_mid}");
+                } else {
+                    assert!(
+                        (per_slab * h.n_slabs..len).contains(&got),
+                        "r = {r}, z_mid = {z_mid}: slot {got} outside the spare slab"
                     );
                 }
             }
