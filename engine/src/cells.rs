@@ -1,6 +1,7 @@
 //! Cell lists: columns periodic in x, rows that grow upward as disks climb (open box) or
 //! wrap (periodic box). Cells are at least one diameter on a side, so two touching disks
-//! are always in the same or adjacent cells.
+//! are always in the same or adjacent cells (wider in beds where crossings outnumber
+//! collisions: [`WIDE_CELL_SIDE`]).
 //!
 //! Each cell keeps its disks (newest first) in its own fixed run of `cap` slots of one flat
 //! array, its count in another, so the 3×3 block around a disk is gathered by nine
@@ -20,6 +21,23 @@ pub const NONE: u32 = u32::MAX;
 
 /// Slots are copied in chunks of this many: a cell's capacity is a multiple of it.
 const CHUNK: usize = 4;
+
+/// The side of the cells of a bed where crossings outnumber collisions, in diameters (the
+/// simulation starts with cells of one diameter and moves to these after the warm-up when
+/// it has counted more than [`WIDE_CELLS_FROM`] crossings per pair collision:
+/// `Simulation::fit_cells`). Larger cells mean fewer crossings and more neighbours per
+/// prediction. Paired wall times of cells of 1.25σ and 1.5σ against one diameter (stop 21,
+/// `scripts/alternate.sh`; C/P the crossings per pair collision with cells of one
+/// diameter): Fig. 4's dense bed (C/P 0.06) 1.00–1.06 and 1.31; N_B = 40, α_B = 0.5 (C/P
+/// 0.86) 0.986 and 1.02; Fig. 1a (C/P 1.0) 0.97; N_B = 40, α_B = 0.8 (C/P 2.3) 0.975 and
+/// 0.950; N_B = 10, α_B = 0.6 (C/P 5.1) 0.916 and 0.820; Fig. 4's dilute bed (C/P 19) 0.85
+/// and 0.729 (2σ: 0.805). A cell of 1.5σ holds at most three disks even at close packing,
+/// within the usual four slots.
+pub const WIDE_CELL_SIDE: f64 = 1.5;
+
+/// Crossings per pair collision, counted over the warm-up with cells of one diameter, above
+/// which the cells are made [`WIDE_CELL_SIDE`] (see there for the measurements).
+pub const WIDE_CELLS_FROM: u64 = 2;
 
 /// The `CHUNK` slots from `base` (a cell's first slots).
 #[inline]
@@ -144,16 +162,20 @@ impl From<CellLists> for Cells {
 }
 
 impl Cells {
-    /// Cells for `n` disks of diameter `sigma` in a box of width `width`; `height` set means a
-    /// periodic box of that height, otherwise rows start at z = 0 and grow on demand.
-    pub fn new(n: usize, sigma: f64, width: f64, height: Option<f64>) -> Cells {
-        let nx = ((width / sigma).floor() as usize).max(3);
+    /// Cells for `n` disks in a box of width `width`, at least `side` on a side, except that
+    /// there are always at least 3 columns (and, periodic, 3 rows): a box less than 3·`side`
+    /// across has cells of a third of it, still at least a diameter, as the spec's check
+    /// that the box is at least 3 diameters wide (and high) ensures. `height` set means a
+    /// periodic box of that height, otherwise rows of height `side` start at z = 0 and grow
+    /// on demand.
+    pub fn new(n: usize, side: f64, width: f64, height: Option<f64>) -> Cells {
+        let nx = ((width / side).floor() as usize).max(3);
         let (nz, cell_h, periodic_z) = match height {
             Some(h) => {
-                let nz = ((h / sigma).floor() as usize).max(3);
+                let nz = ((h / side).floor() as usize).max(3);
                 (nz, h / nz as f64, true)
             }
-            None => (4, sigma, false),
+            None => (4, side, false),
         };
         Cells {
             nx,

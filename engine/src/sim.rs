@@ -7,7 +7,7 @@
 //! is exact: the true next collision of a pair is always held by whichever of the two
 //! disks was predicted last (or is found when that disk's stale event is popped earlier).
 
-use crate::cells::{Cells, NONE};
+use crate::cells::{Cells, NONE, WIDE_CELL_SIDE, WIDE_CELLS_FROM};
 use crate::collide::{self, Remedy, Rules};
 use crate::disks::Disk;
 use crate::floor::Floor;
@@ -397,6 +397,45 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Makes the cells [`WIDE_CELL_SIDE`] diameters if, with cells of one diameter, more
+    /// than [`WIDE_CELLS_FROM`] cell crossings per pair collision were counted since the
+    /// counters were `since` (a dilute bed, where crossings are most of the events:
+    /// `cells.rs` has the measurements); otherwise nothing changes. Called once, after the
+    /// warm-up.
+    pub fn fit_cells(&mut self, since: &Counters) -> Result<(), EngineError> {
+        let c = self.counters;
+        let crossings = c.cell_crossings - since.cell_crossings;
+        let collisions = c.collisions - since.collisions;
+        let narrow = self.cells.cell_w < WIDE_CELL_SIDE * self.p.sigma;
+        if narrow && crossings > WIDE_CELLS_FROM * collisions {
+            self.resize_cells(WIDE_CELL_SIDE)?;
+        }
+        Ok(())
+    }
+
+    /// Rebuilds the cells with sides of at least `side` diameters, now: each disk is filed
+    /// in the cell that holds its position now, and every event is predicted again (a
+    /// pending crossing belongs to the old cells). The disks' states, the clock and the
+    /// counters are kept. The trajectory that follows is the one the old cells would have
+    /// given, up to round-off: positions are advanced at other times, so over a chaotic
+    /// run it is a different trajectory of the same dynamics.
+    pub fn resize_cells(&mut self, side: f64) -> Result<(), EngineError> {
+        let n = self.disks.len();
+        let height = self.p.height.is_finite().then_some(self.p.height);
+        let mut cells = Cells::new(n, side * self.p.sigma, self.p.width, height);
+        for (i, d) in self.disks.iter().enumerate() {
+            let (x, z) = d.position_at(self.now, self.p.g);
+            let (c, r) = cells.locate(x, z);
+            cells.insert(i, c, r);
+        }
+        self.cells = cells;
+        self.queue = EventTree::new(n);
+        for i in 0..n {
+            self.predict(i, false)?;
+        }
+        Ok(())
+    }
+
     /// Absolute simulated time.
     pub fn time(&self) -> f64 {
         self.clock.origin() + self.now
@@ -425,6 +464,11 @@ impl Simulation {
 
     pub fn n_disks(&self) -> usize {
         self.disks.len()
+    }
+
+    /// The cells' width in diameters (1, or more after [`Simulation::fit_cells`]).
+    pub fn cell_width(&self) -> f64 {
+        self.cells.cell_w / self.p.sigma
     }
 
     /// Number of cell rows allocated (the open box grows them as disks climb).

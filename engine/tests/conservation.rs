@@ -217,3 +217,60 @@ fn late_clock_is_as_precise_as_an_early_one() {
     let (e1, e2) = (early.energy(), late.energy());
     assert!((e1 - e2).abs() < 1e-9 * e1, "{e1} vs {e2}");
 }
+
+/// Cells made wider mid-run (`Simulation::resize_cells`, as a dilute bed's run does after its
+/// warm-up): the dynamics goes on exactly, energy and momentum conserved and no overlap, and
+/// with fewer crossings per collision than the same box with cells of one diameter over the
+/// same time.
+#[test]
+fn wider_cells_mid_run_keep_the_dynamics() {
+    let spec = common::periodic_box(500, 0.15, 6);
+    let mut narrow = Simulation::new(&spec).unwrap();
+    narrow.advance_to(20.0).unwrap();
+    let mut wide = narrow.clone();
+    wide.resize_cells(engine::cells::WIDE_CELL_SIDE).unwrap();
+    assert!(wide.cell_width() >= engine::cells::WIDE_CELL_SIDE && narrow.cell_width() < 1.5);
+    let (e0, p0) = (wide.energy(), wide.momentum());
+    let before = wide.counters();
+    narrow.advance_to(220.0).unwrap();
+    wide.advance_to(220.0).unwrap();
+    let (e, p) = (wide.energy(), wide.momentum());
+    assert!((e - e0).abs() < 1e-11 * e0, "energy {e0} -> {e}");
+    assert!(
+        (p.0 - p0.0).abs() < 1e-10 && (p.1 - p0.1).abs() < 1e-10,
+        "{p0:?} -> {p:?}"
+    );
+    let (overlap, _) = wide.max_overlap();
+    assert!(overlap < 1e-9, "overlap {overlap}");
+    let per_collision = |s: &Simulation| {
+        let c = s.counters();
+        (c.cell_crossings - before.cell_crossings) as f64
+            / (c.collisions - before.collisions) as f64
+    };
+    let (n, w) = (per_collision(&narrow), per_collision(&wide));
+    println!("crossings per collision: {n:.3} with cells of one diameter, {w:.3} wider");
+    assert!(w < 0.8 * n, "{w} against {n}");
+}
+
+/// A run's cells are made wider after the warm-up in a dilute bed (Fig. 4's N_B = 10,
+/// α_B = 0.9: about 13 crossings per collision) and left at one diameter in Fig. 1a's bed
+/// (about one per collision), whose run is then the one it always was.
+#[test]
+fn runs_widen_the_cells_of_dilute_beds_only() {
+    for (system, wide) in [
+        ("n_b = 10\nalpha_a = 1.0\nalpha_b = 0.9", true),
+        ("n_b = 10\nalpha_a = 0.98\nalpha_b = 0.7", false),
+    ] {
+        let spec = common::spec(&format!(
+            "[system]\n{system}\n[run]\nseed = 2\nwarmup = 100.0\nduration = 1.0\n"
+        ));
+        let mut run = Run::new(&spec).unwrap();
+        run.execute(&mut engine::NoHooks).unwrap();
+        let width = run.simulation().cell_width();
+        assert_eq!(
+            width >= engine::cells::WIDE_CELL_SIDE,
+            wide,
+            "{system}: cells {width}σ wide"
+        );
+    }
+}

@@ -889,7 +889,9 @@ mod tests {
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             cases.extend([(bad, 5.0), (2.0, bad), (bad, bad)]);
         }
-        let layouts: [(usize, fn(usize, usize, usize) -> usize); 2] = [
+        // Per layout: values per slab, and the slot of (n_r, slab, bin) for pair type 0.
+        type Slot = fn(usize, usize, usize) -> usize;
+        let layouts: [(usize, Slot); 2] = [
             (3 * h.n_r + 2, |n_r, s, k| g_slot(n_r, s, 0, k)),
             (4 * h.n_r * T_SUMS, |n_r, s, k| t_slot(n_r, s, 0, k)),
         ];
