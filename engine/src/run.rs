@@ -118,14 +118,7 @@ impl Run {
         let every = self.spec.run.checkpoint_every;
         let mut next_checkpoint = ((self.sim.time() / every).floor() + 1.0) * every;
         if !self.warmed_up {
-            // Whether the cells should be wider is judged on the warm-up's second half
-            // (`Simulation::fit_cells`): the first holds the start's transient. Stopping
-            // halfway changes nothing in the trajectory.
-            let warmup = self.spec.run.warmup;
-            self.sim.advance_to(0.5 * warmup)?;
-            let halfway = self.sim.counters();
-            self.sim.advance_to(warmup)?;
-            self.sim.fit_cells(&halfway)?;
+            self.sim.warm_up(self.spec.run.warmup)?;
             self.sim.take_tallies();
             self.warmed_up = true;
             hooks.progress(self);

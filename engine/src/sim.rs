@@ -397,11 +397,21 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Runs the warm-up, to time `t`, and then fits the cells to the bed
+    /// ([`Simulation::fit_cells`]), judged on the warm-up's second half: the first holds
+    /// the start's transient. Stopping halfway changes nothing in the trajectory.
+    pub fn warm_up(&mut self, t: f64) -> Result<(), EngineError> {
+        self.advance_to(0.5 * t)?;
+        let halfway = self.counters;
+        self.advance_to(t)?;
+        self.fit_cells(&halfway)
+    }
+
     /// Makes the cells [`WIDE_CELL_SIDE`] diameters if, with cells of one diameter, more
     /// than [`WIDE_CELLS_FROM`] cell crossings per pair collision were counted since the
     /// counters were `since` (a dilute bed, where crossings are most of the events:
     /// `cells.rs` has the measurements); otherwise nothing changes. Called once, after the
-    /// warm-up.
+    /// warm-up ([`Simulation::warm_up`]).
     pub fn fit_cells(&mut self, since: &Counters) -> Result<(), EngineError> {
         let c = self.counters;
         let crossings = c.cell_crossings - since.cell_crossings;

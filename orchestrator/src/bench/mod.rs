@@ -107,7 +107,8 @@ pub fn fig1a() -> RunSpec {
 /// The grid's corners are its two regimes: B disks that cluster into a dense layer
 /// (N_B = 160, α_B = 0.2: the paper's costliest point, 1.3 events per collision, ~9 disks
 /// gathered per prediction) and a dilute, fluidised bed (N_B = 10, α_B = 0.9: ~20 events per
-/// collision once settled, nearly all cell crossings).
+/// collision once settled with cells of one diameter, nearly all cell crossings; ~13 with the
+/// cells of 1.5 diameters its warm-up then chooses, `Simulation::fit_cells`).
 pub fn fig4_bed(n_b: usize, alpha_b: f64) -> RunSpec {
     let mut s = fig1a();
     s.system.n_b = n_b;
@@ -289,11 +290,15 @@ fn delta(a: Counters, b: Counters) -> Counters {
 pub fn run_case(case: &Case) -> Result<Row, Failure> {
     reset_peak_rss();
     let mut sim = Simulation::new(&case.spec)?;
+    // As a run warms up: the cells are fitted to the bed after it (`Simulation::warm_up`).
     match case.warmup {
-        Warmup::Time(t) => sim.advance_to(t)?,
+        Warmup::Time(t) => sim.warm_up(t)?,
         Warmup::CollisionsPerDisk(k) => {
             let n = (k * sim.n_disks() as f64) as u64;
-            advance_collisions(&mut sim, n)?
+            advance_collisions(&mut sim, n / 2)?;
+            let halfway = sim.counters();
+            advance_collisions(&mut sim, n - n / 2)?;
+            sim.fit_cells(&halfway)?
         }
     }
     let c0 = sim.counters();
