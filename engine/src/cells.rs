@@ -31,8 +31,9 @@ const CHUNK: usize = 4;
 /// diameter): Fig. 4's dense bed (C/P 0.06) 1.00–1.06 and 1.31; N_B = 40, α_B = 0.5 (C/P
 /// 0.86) 0.986 and 1.02; Fig. 1a (C/P 1.0) 0.97; N_B = 40, α_B = 0.8 (C/P 2.3) 0.975 and
 /// 0.950; N_B = 10, α_B = 0.6 (C/P 5.1) 0.916 and 0.820; Fig. 4's dilute bed (C/P 19) 0.85
-/// and 0.729 (2σ: 0.805). A cell of 1.5σ holds at most three disks even at close packing,
-/// within the usual four slots.
+/// and 0.729 (2σ: 0.805). A cell of 1.5σ can hold five disks (one at each corner, one in the
+/// middle), one more than the usual four slots: then every cell's slots double, as for any
+/// cell that fills (rare in the dilute beds that get these cells).
 pub const WIDE_CELL_SIDE: f64 = 1.5;
 
 /// Crossings per pair collision, counted over the warm-up with cells of one diameter, above

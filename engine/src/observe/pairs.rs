@@ -226,6 +226,8 @@ impl Binner {
     /// `slot(s, k)`.
     fn new(h: &Histogram, sigma: f64, slot: impl Fn(usize, usize) -> usize) -> Binner {
         let stride = |i: usize| i32::try_from(i).expect("a histogram of < 2³¹ values");
+        // Every slot, to the end of the spare slab, is an i32 (see `slot`).
+        stride(slot(h.n_slabs + 1, 0));
         Binner {
             sigma,
             inv_slab: 1.0 / h.slab,
@@ -251,9 +253,10 @@ impl Binner {
         let s = if inside { q } else { self.n_slabs };
         // `max` takes 0 for a NaN.
         let x = ((r - self.sigma) * self.inv_dr).max(0.0).min(self.last_bin);
-        // SAFETY: s ∈ [0, n_slabs] and x ∈ [0, n_r − 1] are finite and fit in i32 (the
-        // strides were checked to), so the conversions are defined; the unchecked ones
-        // are single instructions, where `as` adds the tests for saturation and NaN.
+        // SAFETY: s ∈ [0, n_slabs] and x ∈ [0, n_r − 1] are finite and in range of i32, so
+        // the conversions are defined; the unchecked ones are single instructions, where
+        // `as` adds the tests for saturation and NaN. (The sum below cannot overflow:
+        // every slot to the end of the spare slab was checked to be an i32 in `new`.)
         let (s, k) = unsafe { (s.to_int_unchecked::<i32>(), x.to_int_unchecked::<i32>()) };
         (s * self.slab_stride + k * self.bin_stride) as u32
     }
