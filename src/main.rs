@@ -172,7 +172,8 @@ enum Command {
     /// profiles differ ("lammps", about 4 minutes; skipped with a note otherwise); `study
     /// status` on 100 000 runs ("status"). `--only paper` instead runs studies/paper.toml into
     /// a scratch database and reports its wall time and core-hours (17–25 minutes on 2
-    /// cores, as fast as the machine is that day). Compare ratios from one invocation: the machine may be shared.
+    /// cores, as fast as the machine is that day). Compare ratios from one invocation: the
+    /// machine may be shared.
     Bench {
         /// Shorter runs (a smoke check, not a measurement).
         #[arg(long)]

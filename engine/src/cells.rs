@@ -36,8 +36,9 @@ const CHUNK: usize = 4;
 /// cell that fills (rare in the dilute beds that get these cells).
 pub const WIDE_CELL_SIDE: f64 = 1.5;
 
-/// Crossings per pair collision, counted over the warm-up with cells of one diameter, above
-/// which the cells are made [`WIDE_CELL_SIDE`] (see there for the measurements).
+/// Crossings per pair collision, counted over the warm-up's second half with cells of one
+/// diameter, above which the cells are made [`WIDE_CELL_SIDE`] (see there for the
+/// measurements).
 pub const WIDE_CELLS_FROM: u64 = 2;
 
 /// The `CHUNK` slots from `base` (a cell's first slots).

@@ -290,15 +290,14 @@ fn delta(a: Counters, b: Counters) -> Counters {
 pub fn run_case(case: &Case) -> Result<Row, Failure> {
     reset_peak_rss();
     let mut sim = Simulation::new(&case.spec)?;
-    // As a run warms up: the cells are fitted to the bed after it (`Simulation::warm_up`).
     match case.warmup {
+        // As a run warms up: the cells are then fitted to the bed (`Simulation::warm_up`).
         Warmup::Time(t) => sim.warm_up(t)?,
+        // The elastic boxes, at η ≥ 0.4: under one crossing per collision, far below the
+        // threshold for wider cells, so they keep cells of one diameter.
         Warmup::CollisionsPerDisk(k) => {
             let n = (k * sim.n_disks() as f64) as u64;
-            advance_collisions(&mut sim, n / 2)?;
-            let halfway = sim.counters();
-            advance_collisions(&mut sim, n - n / 2)?;
-            sim.fit_cells(&halfway)?
+            advance_collisions(&mut sim, n)?
         }
     }
     let c0 = sim.counters();
