@@ -47,8 +47,49 @@ impl Node {
     }
 
     /// The earlier of two nodes (on equal times the lower leaf), without a branch.
+    ///
+    /// On x86-64 the 128-bit comparison is a `cmp` of the low words and an `sbb` of the high
+    /// ones, whose borrow selects the other node's words by two `cmov`s: three instructions
+    /// on the path carried up the tree, where the blend below takes five (the borrow made a
+    /// mask, then `xor`, `and`, `xor`). LLVM emits no `cmov` here of its own accord (it
+    /// branches, or blends through [`branchless`]), hence the `asm!`. Either form gives the
+    /// same node (test `the_earlier_node_is_the_smaller_key`).
     #[inline(always)]
     fn earlier(self, other: Node) -> Node {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let (mut lo, mut hi) = (self.lo, self.hi);
+            // SAFETY: registers only (no memory, no stack); the flags it sets are declared
+            // clobbered by leaving out `preserves_flags`.
+            unsafe {
+                std::arch::asm!(
+                    // other - self as 128-bit integers: the borrow (CF) says other < self.
+                    "cmp {olo}, {lo}",
+                    "mov {scratch}, {ohi}",
+                    "sbb {scratch}, {hi}",
+                    "cmovb {lo}, {olo}",
+                    "cmovb {hi}, {ohi}",
+                    olo = in(reg) other.lo,
+                    ohi = in(reg) other.hi,
+                    lo = inout(reg) lo,
+                    hi = inout(reg) hi,
+                    scratch = out(reg) _,
+                    options(pure, nomem, nostack),
+                );
+            }
+            Node { lo, hi }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self.blended(other)
+        }
+    }
+
+    /// [`Node::earlier`] by two branch-free blends: the form for processors other than
+    /// x86-64, and the reference the test compares the `asm!` with.
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    #[inline(always)]
+    fn blended(self, other: Node) -> Node {
         let other_first = other.key() < self.key();
         Node {
             lo: branchless::word(other_first, other.lo, self.lo),
@@ -269,6 +310,35 @@ mod tests {
             let start = tree.nodes().as_ptr() as usize;
             assert_eq!(start % 64, 0, "{n} leaves");
             assert_eq!(tree.nodes().len(), 2 * tree.leaves);
+        }
+    }
+
+    #[test]
+    fn the_earlier_node_is_the_smaller_key() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        // Times equal in their high or low 32 bits (where the two words meet), ties broken
+        // by the leaf, zero and +∞, and random times.
+        let mut times = vec![
+            0.0,
+            f64::MIN_POSITIVE,
+            1.0,
+            1.0 + f64::EPSILON,
+            2.0,
+            f64::INFINITY,
+        ];
+        times.push(f64::from_bits(1.0f64.to_bits() ^ 1 << 32));
+        times.extend((0..200).map(|_| rng.random::<f64>() * 100.0));
+        let leaves = [0, 1, 2, 1 << 20, u32::MAX as usize];
+        for &ta in &times {
+            for &tb in &times {
+                for &la in &leaves {
+                    let b_leaf = leaves[rng.random_range(0..leaves.len())];
+                    let (a, b) = (Node::new(ta, la), Node::new(tb, b_leaf));
+                    let expected = if b.key() < a.key() { b } else { a };
+                    assert_eq!(a.earlier(b), expected, "{ta} {la} / {tb} {b_leaf}");
+                    assert_eq!(a.blended(b), expected, "{ta} {la} / {tb} {b_leaf}");
+                }
+            }
         }
     }
 
