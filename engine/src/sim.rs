@@ -721,48 +721,38 @@ impl Simulation {
     }
 
     /// Moves disk i into the neighbouring cell through `wall`, placing it exactly on the
-    /// wall so round-off cannot leave it on the wrong side.
+    /// wall so round-off cannot leave it on the wrong side. The new cell and coordinate are
+    /// chosen by selects, not by a `match` on the wall: that compiled to a jump table, whose
+    /// target (which of the four walls) is as good as random from one crossing to the next.
     fn cross(&mut self, i: usize, wall: Wall) {
+        use std::hint::select_unpredictable as pick;
         let (now, g) = (self.now, self.p.g);
         let d = &mut self.disks[i];
         d.advance(now, g);
         let c = &self.cells;
         let (col, row) = c.cell_of(i);
         let (x0, x1, z0, z1) = c.bounds(col, row);
-        let (col, row) = match wall {
-            Wall::Right if col + 1 == c.nx => {
-                d.x = 0.0;
-                (0, row)
-            }
-            Wall::Right => {
-                d.x = x1;
-                (col + 1, row)
-            }
-            Wall::Left if col == 0 => {
-                d.x = c.width;
-                (c.nx - 1, row)
-            }
-            Wall::Left => {
-                d.x = x0;
-                (col - 1, row)
-            }
-            Wall::Up if c.periodic_z && row + 1 == c.nz => {
-                d.z = 0.0;
-                (col, 0)
-            }
-            Wall::Up => {
-                d.z = z1;
-                (col, row + 1)
-            }
-            Wall::Down if c.periodic_z && row == 0 => {
-                d.z = c.height;
-                (col, c.nz - 1)
-            }
-            Wall::Down => {
-                d.z = z0;
-                (col, row - 1)
-            }
-        };
+        // Each wall's cell and coordinate; columns wrap, and rows too in a periodic box. (An
+        // open box's row 0 has no lower wall: `cell_exit` never names it there.)
+        let (wrap_right, wrap_left) = (col + 1 == c.nx, col == 0);
+        let (wrap_up, wrap_down) = (c.periodic_z && row + 1 == c.nz, c.periodic_z && row == 0);
+        let right = (pick(wrap_right, 0, col + 1), pick(wrap_right, 0.0, x1));
+        let left = (
+            pick(wrap_left, c.nx - 1, col.wrapping_sub(1)),
+            pick(wrap_left, c.width, x0),
+        );
+        let up = (pick(wrap_up, 0, row + 1), pick(wrap_up, 0.0, z1));
+        let down = (
+            pick(wrap_down, c.nz - 1, row.wrapping_sub(1)),
+            pick(wrap_down, c.height, z0),
+        );
+        let (is_right, is_left, is_up) =
+            (wall == Wall::Right, wall == Wall::Left, wall == Wall::Up);
+        let sideways = is_right | is_left;
+        let col = pick(is_right, right.0, pick(is_left, left.0, col));
+        d.x = pick(is_right, right.1, pick(is_left, left.1, d.x));
+        let row = pick(is_up, up.0, pick(sideways, row, down.0));
+        d.z = pick(is_up, up.1, pick(sideways, d.z, down.1));
         self.cells.move_to(i, col, row);
     }
 
