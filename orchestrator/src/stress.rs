@@ -178,7 +178,15 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "static floor, TC t_c = 1e-5, L_x = 50.5",
                 bed(
                     &format!("{STATIC_BED}\nwidth = 50.5"),
-                    "[floor]\nwaveform = \"static\"",
+                    // The bed comes to rest and the watchdog stops it at t ≈ 62 whatever the
+                    // duration (~2 × 10⁸ events), so a tenth of the length is no shorter: the
+                    // quick matrix lowers the watchdog's limit instead, to 10⁴ events per disk
+                    // per unit time, as the test suite's version does (stability.rs).
+                    if quick {
+                        "[floor]\nwaveform = \"static\"\n[collapse]\nmax_event_rate = 1e4"
+                    } else {
+                        "[floor]\nwaveform = \"static\""
+                    },
                 ),
                 1000.0,
                 false,
