@@ -427,16 +427,26 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
         }
         if s.warned > 0 {
             println!(
-                "  {} runs left the model's regime (collapse, solid layer): SELECT id, \
+                "  {} {} the model's regime (collapse, solid layer): SELECT id, \
                  json_extract(results, '$.warnings') FROM runs WHERE warnings > 0",
-                s.warned
+                s.warned,
+                if s.warned == 1 {
+                    "run left"
+                } else {
+                    "runs left"
+                }
             );
         }
         for f in &s.failures {
             println!(
-                "  failed {} after {} attempts: {}",
+                "  failed {} after {} {}: {}",
                 f.run_id,
                 f.attempts,
+                if f.attempts == 1 {
+                    "attempt"
+                } else {
+                    "attempts"
+                },
                 f.error.as_deref().unwrap_or("(no message)")
             );
         }
