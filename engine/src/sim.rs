@@ -254,6 +254,19 @@ fn has_avx() -> bool {
 /// 4 was faster on Fig. 1a and the dilute bed and equal on the dense one: "Stop 22").
 const FOUR_LANES_FROM: usize = 4;
 
+/// Cells at least `side` on a side with every disk filed in the cell that holds its position
+/// at time `t` (the start, or now when the cells are rebuilt).
+fn filed(p: &Params, disks: &[Disk], side: f64, t: f64) -> Cells {
+    let height = p.height.is_finite().then_some(p.height);
+    let mut cells = Cells::new(disks.len(), side, p.width, height);
+    for (i, d) in disks.iter().enumerate() {
+        let (x, z) = d.position_at(t, p.g);
+        let (c, r) = cells.locate(x, z);
+        cells.insert(i, c, r);
+    }
+    cells
+}
+
 fn empty_tree() -> EventTree {
     EventTree::new(0)
 }
@@ -362,12 +375,7 @@ impl Simulation {
         max_event_rate: f64,
     ) -> Result<Simulation, EngineError> {
         let n = disks.len();
-        let height = p.height.is_finite().then_some(p.height);
-        let mut cells = Cells::new(n, p.sigma, p.width, height);
-        for (i, d) in disks.iter().enumerate() {
-            let (c, r) = cells.locate(d.x, d.z);
-            cells.insert(i, c, r);
-        }
+        let cells = filed(&p, &disks, p.sigma, 0.0);
         let none = Event {
             time: f64::INFINITY,
             kind: Kind::None,
@@ -399,7 +407,7 @@ impl Simulation {
     }
 
     /// Runs the warm-up, to time `t`, and then fits the cells to the bed
-    /// ([`Simulation::fit_cells`]), judged on the warm-up's second half: the first holds
+    /// (`Simulation::fit_cells`), judged on the warm-up's second half: the first holds
     /// the start's transient. Stopping halfway changes nothing in the trajectory.
     pub fn warm_up(&mut self, t: f64) -> Result<(), EngineError> {
         self.advance_to(0.5 * t)?;
@@ -413,7 +421,7 @@ impl Simulation {
     /// counters were `since` (a dilute bed, where crossings are most of the events:
     /// `cells.rs` has the measurements); otherwise nothing changes. Called once, after the
     /// warm-up ([`Simulation::warm_up`]).
-    pub fn fit_cells(&mut self, since: &Counters) -> Result<(), EngineError> {
+    fn fit_cells(&mut self, since: &Counters) -> Result<(), EngineError> {
         let c = self.counters;
         let crossings = c.cell_crossings - since.cell_crossings;
         let collisions = c.collisions - since.collisions;
@@ -432,14 +440,7 @@ impl Simulation {
     /// run it is a different trajectory of the same dynamics.
     pub fn resize_cells(&mut self, side: f64) -> Result<(), EngineError> {
         let n = self.disks.len();
-        let height = self.p.height.is_finite().then_some(self.p.height);
-        let mut cells = Cells::new(n, side * self.p.sigma, self.p.width, height);
-        for (i, d) in self.disks.iter().enumerate() {
-            let (x, z) = d.position_at(self.now, self.p.g);
-            let (c, r) = cells.locate(x, z);
-            cells.insert(i, c, r);
-        }
-        self.cells = cells;
+        self.cells = filed(&self.p, &self.disks, side * self.p.sigma, self.now);
         self.queue = EventTree::new(n);
         for i in 0..n {
             self.predict(i, false)?;
