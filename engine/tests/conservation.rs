@@ -254,8 +254,8 @@ fn wider_cells_mid_run_keep_the_dynamics() {
 
 /// A run's cells are made wider after the warm-up in a dilute bed (Fig. 4's N_B = 10,
 /// α_B = 0.9: about 19 crossings per collision with cells of one diameter) and left at one
-/// diameter in Fig. 1a's bed
-/// (about one per collision), whose run is then the one it always was.
+/// diameter in Fig. 1a's bed (about one per collision), whose run is then the one it always
+/// was.
 #[test]
 fn runs_widen_the_cells_of_dilute_beds_only() {
     for (system, wide) in [
