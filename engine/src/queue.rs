@@ -9,20 +9,23 @@
 use crate::branchless;
 
 /// A node of the tree: the earliest time in its subtree and the leaf holding it, packed
-/// into one integer key, time bits above the leaf index. Event times are never negative
+/// into one 128-bit integer key, the time's bits above the leaf index. Event times are never negative
 /// nor NaN (they are at or after the current local time, which the clock keeps ≥ 0), and
 /// for such floats the bit patterns order as the values do; so the smaller key is the
 /// earlier time, and on equal times the lower index, in one integer comparison.
 ///
 /// The key is kept as two 64-bit words rather than one `u128` so that the walk up the tree
-/// can take the earlier node by two branch-free blends ([`branchless`]): LLVM turns a select
-/// of a `u128` into a branch, and which side wins is as good as random.
+/// can take the earlier node without a branch ([`Node::earlier`]): LLVM turns a select of a
+/// `u128` into a branch, and which side wins is as good as random. The time fills the high
+/// word and the leaf the low one, so that neither takes a shift to pack or unpack (until
+/// stop 23 the time's low 32 bits shared the low word with the leaf: 0.4% more instructions
+/// on Fig. 1a).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(C, align(16))]
 struct Node {
-    /// Low 64 bits of the key: the time's low 32 bits above the leaf index.
+    /// Low 64 bits of the key: the leaf index.
     lo: u64,
-    /// High 64 bits of the key: the time's high 32 bits.
+    /// High 64 bits of the key: the time's bits.
     hi: u64,
 }
 
@@ -33,10 +36,9 @@ impl Node {
             time >= 0.0 && time.is_sign_positive(),
             "event times are ≥ +0, not {time}"
         );
-        let bits = time.to_bits();
         Node {
-            lo: bits << 32 | leaf as u64,
-            hi: bits >> 32,
+            lo: leaf as u64,
+            hi: time.to_bits(),
         }
     }
 
@@ -99,7 +101,7 @@ impl Node {
 
     #[inline]
     fn time(self) -> f64 {
-        f64::from_bits(self.hi << 32 | self.lo >> 32)
+        f64::from_bits(self.hi)
     }
 
     #[inline]
@@ -316,8 +318,8 @@ mod tests {
     #[test]
     fn the_earlier_node_is_the_smaller_key() {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
-        // Times equal in their high or low 32 bits (where the two words meet), ties broken
-        // by the leaf, zero and +∞, and random times.
+        // Times one ulp apart or equal in their high or low 32 bits, equal times (where the
+        // low word, the leaf, decides), zero and +∞, and random times.
         let mut times = vec![
             0.0,
             f64::MIN_POSITIVE,
