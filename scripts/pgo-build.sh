@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# pgo-build.sh - build the study binary with profile-guided optimisation (PGO): an instrumented
+# build runs `study bench --quick` (every engine path: open beds, wide cells, the periodic box,
+# the lookahead at large N, every observable, the run driver, SQLite), and rustc compiles the
+# binary again knowing which branches those runs took. Same source, same floating-point
+# operations: the results are the same bit for bit (checked at the end), only faster.
+# See scripts/README.md.
+set -Eeuo pipefail
+
+usage() {
+  cat <<EOF
+Usage: scripts/pgo-build.sh [--help]
+
+Builds target/pgo/study, the study binary optimised with a profile of its own runs.
+
+  1. rustup component add llvm-tools (for llvm-profdata), if it is missing;
+  2. an instrumented build (target/pgo/instrumented);
+  3. the training: 'study bench --quick' with it (~30 s; log in target/pgo/training.log);
+  4. llvm-profdata merge -> target/pgo/study.profdata;
+  5. the optimised build (target/pgo/optimised), copied to target/pgo/study;
+  6. a check: a Fig. 1a run by target/pgo/study and by the plain release build
+     (cargo build --release) must give the same events and results.
+
+Takes ~8 minutes on 2 cores. Needs rustup (the component) and python3 (the check).
+EOF
+}
+
+case "${1:-}" in
+  -h | --help) usage; exit 0 ;;
+  "") ;;
+  *) usage >&2; exit 2 ;;
+esac
+
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+out=$root/target/pgo
+# An explicit target keeps RUSTFLAGS off the build scripts (they would write profiles too).
+host=$(rustc -vV | sed -n 's/^host: //p')
+step() { echo "pgo-build: $*" >&2; }
+trap 'echo "pgo-build: failed at line $LINENO: $BASH_COMMAND" >&2' ERR
+
+profdata=$(find "$(rustc --print sysroot)" -name llvm-profdata -type f 2>/dev/null | head -n 1)
+if [[ -z $profdata ]]; then
+  step "adding the rustup component llvm-tools (for llvm-profdata)"
+  rustup component add llvm-tools >&2
+  profdata=$(find "$(rustc --print sysroot)" -name llvm-profdata -type f | head -n 1)
+fi
+[[ -x $profdata ]] || { echo "pgo-build: llvm-profdata not found after adding llvm-tools" >&2; exit 1; }
+
+rm -rf "$out/profiles"
+mkdir -p "$out"
+step "1/4 instrumented build"
+CARGO_TARGET_DIR=$out/instrumented RUSTFLAGS="${RUSTFLAGS:-} -Cprofile-generate=$out/profiles" \
+  cargo build --release --bin study --target "$host"
+
+step "2/4 training: study bench --quick (log: $out/training.log)"
+scratch=$(mktemp -d)
+"$out/instrumented/$host/release/study" bench --quick --db "$scratch/bench.db" > "$out/training.log" 2>&1
+rm -rf "$scratch"
+"$profdata" merge -o "$out/study.profdata" "$out/profiles"
+
+step "3/4 optimised build"
+CARGO_TARGET_DIR=$out/optimised RUSTFLAGS="${RUSTFLAGS:-} -Cprofile-use=$out/study.profdata" \
+  cargo build --release --bin study --target "$host"
+cp "$out/optimised/$host/release/study" "$out/study"
+
+step "4/4 check against the plain release build: the same Fig. 1a run"
+cargo build --release --bin study
+check=$(mktemp -d)
+cat > "$check/fig1a.toml" <<EOF
+[system]
+n_total = 680
+n_b = 340
+[run]
+seed = 1
+warmup = 20.0
+duration = 50.0
+sample_interval = 1.0
+EOF
+target/release/study run "$check/fig1a.toml" --json -q > "$check/plain.json"
+"$out/study" run "$check/fig1a.toml" --json -q > "$check/pgo.json"
+python3 scripts/same_results.py "$check/plain.json" "$check/pgo.json" >&2
+rm -rf "$check"
+step "done: $out/study"
