@@ -540,16 +540,23 @@ impl Simulation {
             }
             self.handle::<AVX>(i)?;
             if self.counters.events >= self.watchdog.next_check {
-                let now = self.time();
-                self.watchdog
-                    .check(self.counters.events, now, i, &self.disks)
-                    .map_err(|e| self.explain(e))?;
+                self.check_watchdog(i)?;
             }
         }
         if target > self.now {
             self.now = target;
         }
         Ok(())
+    }
+
+    /// The watchdog's check, due after disk i's event (rare: out of line).
+    #[cold]
+    #[inline(never)]
+    fn check_watchdog(&mut self, i: usize) -> Result<(), EngineError> {
+        let now = self.time();
+        self.watchdog
+            .check(self.counters.events, now, i, &self.disks)
+            .map_err(|e| self.explain(e))
     }
 
     /// Fills in the cause of a collapse error from the run's setting and where the busiest
@@ -576,6 +583,8 @@ impl Simulation {
     }
 
     /// Subtracts `shift` from every stored time.
+    #[cold]
+    #[inline(never)]
     fn rebase(&mut self) {
         let shift = self.clock.shift;
         for d in &mut self.disks {
@@ -651,6 +660,18 @@ impl Simulation {
         )
     }
 
+    /// The error for a NaN or infinity found in `what` of `disks`: built out of line, so that
+    /// the event loop's instructions hold only the test.
+    #[cold]
+    #[inline(never)]
+    fn non_finite(&self, what: &'static str, disks: &[usize]) -> EngineError {
+        EngineError::NonFinite {
+            what,
+            disks: disks.to_vec(),
+            time: self.time(),
+        }
+    }
+
     fn count_remedy(&mut self, remedy: Remedy) {
         match remedy {
             Remedy::Tc => self.counters.remedy_tc += 1,
@@ -679,11 +700,7 @@ impl Simulation {
                     && dj.vx.is_finite()
                     && dj.vz.is_finite())
                 {
-                    return Err(EngineError::NonFinite {
-                        what: "velocity after a pair collision",
-                        disks: vec![i, j],
-                        time: self.time(),
-                    });
+                    return Err(self.non_finite("velocity after a pair collision", &[i, j]));
                 }
             }
             None => self.counters.null_collisions += 1,
@@ -711,11 +728,7 @@ impl Simulation {
         // The disk sits exactly on the floor: the next prediction starts from contact.
         d.z = floor.position(now) + self.p.radius;
         if !(d.vz.is_finite() && d.z.is_finite()) {
-            return Err(EngineError::NonFinite {
-                what: "state after a floor collision",
-                disks: vec![i],
-                time: self.time(),
-            });
+            return Err(self.non_finite("state after a floor collision", &[i]));
         }
         self.disks[i] = d;
         Ok(())
@@ -851,11 +864,7 @@ impl Simulation {
             };
         }
         if best.time.is_nan() {
-            return Err(EngineError::NonFinite {
-                what: "predicted event time",
-                disks: vec![i],
-                time: self.time(),
-            });
+            return Err(self.non_finite("predicted event time", &[i]));
         }
         self.events[i] = best;
         self.queue.set(i, best.time);
