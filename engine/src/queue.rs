@@ -9,10 +9,10 @@
 use crate::branchless;
 
 /// A node of the tree: the earliest time in its subtree and the leaf holding it, packed
-/// into one 128-bit integer key, the time's bits above the leaf index. Event times are never negative
-/// nor NaN (they are at or after the current local time, which the clock keeps ≥ 0), and
-/// for such floats the bit patterns order as the values do; so the smaller key is the
-/// earlier time, and on equal times the lower index, in one integer comparison.
+/// into one 128-bit integer key, the time's bits above the leaf index. Event times are
+/// never negative nor NaN (they are at or after the current local time, which the clock
+/// keeps ≥ 0), and for such floats the bit patterns order as the values do; so the smaller
+/// key is the earlier time, and on equal times the lower index, in one integer comparison.
 ///
 /// The key is kept as two 64-bit words rather than one `u128` so that the walk up the tree
 /// can take the earlier node without a branch ([`Node::earlier`]): LLVM turns a select of a
