@@ -39,11 +39,11 @@ host=$(rustc -vV | sed -n 's/^host: //p')
 step() { echo "pgo-build: $*" >&2; }
 trap 'echo "pgo-build: failed at line $LINENO: $BASH_COMMAND" >&2' ERR
 
-profdata=$(find "$(rustc --print sysroot)" -name llvm-profdata -type f 2>/dev/null | head -n 1)
+profdata=$(find -H "$(rustc --print sysroot)" -name llvm-profdata -type f 2>/dev/null | head -n 1)
 if [[ -z $profdata ]]; then
   step "adding the rustup component llvm-tools (for llvm-profdata)"
   rustup component add llvm-tools >&2
-  profdata=$(find "$(rustc --print sysroot)" -name llvm-profdata -type f | head -n 1)
+  profdata=$(find -H "$(rustc --print sysroot)" -name llvm-profdata -type f | head -n 1)
 fi
 [[ -x $profdata ]] || { echo "pgo-build: llvm-profdata not found after adding llvm-tools" >&2; exit 1; }
 
