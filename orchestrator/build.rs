@@ -1,4 +1,5 @@
-//! Records the git commit the binary was built from (`study --version`, run provenance).
+//! Records the git commit the binary was built from (`study --version`, run provenance), and
+//! whether it was built with a profile (`scripts/pgo-build.sh`).
 use std::process::Command;
 
 fn main() {
@@ -17,6 +18,18 @@ fn main() {
         .is_some_and(|o| !o.stdout.is_empty());
     let suffix = if dirty { "-dirty" } else { "" };
     println!("cargo:rustc-env=STUDY_GIT_COMMIT={commit}{suffix}");
+    // The flags rustc compiles this package with, 0x1f-separated (Cargo's build-script
+    // environment), whether given by RUSTFLAGS or by a config file.
+    let flags = std::env::var("CARGO_ENCODED_RUSTFLAGS").unwrap_or_default();
+    let build = if flags.contains("profile-use") {
+        "PGO build"
+    } else if flags.contains("profile-generate") {
+        "instrumented build"
+    } else {
+        "plain build"
+    };
+    println!("cargo:rustc-env=STUDY_BUILD={build}");
+    println!("cargo:rerun-if-env-changed=CARGO_ENCODED_RUSTFLAGS");
     for p in ["../.git/HEAD", "../.git/index"] {
         println!("cargo:rerun-if-changed={p}");
     }

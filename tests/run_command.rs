@@ -89,10 +89,10 @@ fn bad_input_is_one_line_naming_the_key_with_status_2() {
 }
 
 #[test]
-fn version_names_the_commit() {
+fn version_names_the_commit_and_the_build() {
     study()
         .arg("--version")
         .assert()
         .success()
-        .stdout(predicate::str::contains("commit"));
+        .stdout(predicate::str::contains("commit").and(predicate::str::contains("plain build")));
 }

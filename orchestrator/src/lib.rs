@@ -33,10 +33,14 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// Git commit it was built from (`-dirty` when built from uncommitted changes).
 pub const GIT_COMMIT: &str = env!("STUDY_GIT_COMMIT");
 
-/// `study --version` text: version and commit.
+/// `study --version` text: version, commit and build ("plain build", "PGO build" from
+/// `scripts/pgo-build.sh`, or "instrumented build", its training step: the same results,
+/// other speeds).
 pub const VERSION_LINE: &str = concat!(
     env!("CARGO_PKG_VERSION"),
     " (commit ",
     env!("STUDY_GIT_COMMIT"),
+    ", ",
+    env!("STUDY_BUILD"),
     ")"
 );

@@ -443,8 +443,8 @@ fn progress(rows: &[Row]) {
     }
 }
 
-/// `study bench`: every case whose name contains `only` (all when `None`), the table on
-/// stdout (and as CSV to `csv`), progress on stderr; then run time against error
+/// `study bench`: every case whose name contains `only` (all when `None`), the binary's
+/// version line (commit and build: plain or PGO) and the table on stdout (and as CSV to `csv`), progress on stderr; then run time against error
 /// ("accuracy", CSV beside as `*.accuracy.csv`), LAMMPS against the engine ("lammps", skipped
 /// with a note where LAMMPS is not installed), `study status` timed ("status"), and, only
 /// with `only = "paper"`, the whole paper.
@@ -497,6 +497,7 @@ pub fn main(
         }
     }
     if !rows.is_empty() {
+        println!("study {}", crate::VERSION_LINE);
         print!("{}", table(&rows));
         print!("{}", summary(&rows));
     }
