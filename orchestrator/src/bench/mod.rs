@@ -444,10 +444,11 @@ fn progress(rows: &[Row]) {
 }
 
 /// `study bench`: every case whose name contains `only` (all when `None`), the binary's
-/// version line (commit and build: plain or PGO) and the table on stdout (and as CSV to `csv`), progress on stderr; then run time against error
-/// ("accuracy", CSV beside as `*.accuracy.csv`), LAMMPS against the engine ("lammps", skipped
-/// with a note where LAMMPS is not installed), `study status` timed ("status"), and, only
-/// with `only = "paper"`, the whole paper.
+/// version line (commit and build: plain or PGO) and the table on stdout (and as CSV to
+/// `csv`), progress on stderr; then run time against error ("accuracy", CSV beside as
+/// `*.accuracy.csv`), LAMMPS against the engine ("lammps", skipped with a note where LAMMPS
+/// is not installed), `study status` timed ("status"), and, only with `only = "paper"`, the
+/// whole paper.
 pub fn main(
     quick: bool,
     csv_path: Option<&std::path::Path>,
