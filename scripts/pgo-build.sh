@@ -13,15 +13,15 @@ Usage: scripts/pgo-build.sh [--help]
 
 Builds target/pgo/study, the study binary optimised with a profile of its own runs.
 
-  1. rustup component add llvm-tools (for llvm-profdata), if it is missing;
-  2. an instrumented build (target/pgo/instrumented);
-  3. the training: 'study bench --quick' with it (~30 s; log in target/pgo/training.log);
-  4. llvm-profdata merge -> target/pgo/study.profdata;
-  5. the optimised build (target/pgo/optimised), copied to target/pgo/study;
-  6. a check: a Fig. 1a run by target/pgo/study and by the plain release build
-     (cargo build --release) must give the same events and results.
+  First, rustup component add llvm-tools (for llvm-profdata), if it is missing. Then:
+  1. an instrumented build (target/pgo/instrumented);
+  2. the training: 'study bench --quick' with it (log in target/pgo/training.log), and
+     llvm-profdata merge -> target/pgo/study.profdata;
+  3. the optimised build (target/pgo/optimised), copied to target/pgo/study;
+  4. a check: studies/runs/fig1a.toml run by target/pgo/study and by the plain release
+     build (cargo build --release) must give the same events and results.
 
-Takes ~8 minutes on 2 cores. Needs rustup (the component) and python3 (the check).
+Took 361 s on a 2-core machine. Needs rustup (the component) and python3 (the check).
 EOF
 }
 
@@ -64,21 +64,11 @@ CARGO_TARGET_DIR=$out/optimised RUSTFLAGS="${RUSTFLAGS:-} -Cprofile-use=$out/stu
   cargo build --release --bin study --target "$host"
 cp "$out/optimised/$host/release/study" "$out/study"
 
-step "4/4 check against the plain release build: the same Fig. 1a run"
+step "4/4 check against the plain release build: studies/runs/fig1a.toml"
 cargo build --release --bin study
 check=$(mktemp -d)
-cat > "$check/fig1a.toml" <<EOF
-[system]
-n_total = 680
-n_b = 340
-[run]
-seed = 1
-warmup = 20.0
-duration = 50.0
-sample_interval = 1.0
-EOF
-target/release/study run "$check/fig1a.toml" --json -q > "$check/plain.json"
-"$out/study" run "$check/fig1a.toml" --json -q > "$check/pgo.json"
+target/release/study run studies/runs/fig1a.toml --json -q > "$check/plain.json"
+"$out/study" run studies/runs/fig1a.toml --json -q > "$check/pgo.json"
 python3 scripts/same_results.py "$check/plain.json" "$check/pgo.json" >&2
 rm -rf "$check"
 step "done: $out/study"
