@@ -309,6 +309,14 @@ fn a_tiny_study_through_slurm_arrays_gives_the_local_backends_results() {
         sql(&db, "SELECT outcome, count(*) FROM attempts GROUP BY 1"),
         vec![vec!["done", "8"]]
     );
+    // Provenance from the array tasks' worker, the same binary as the local reference's.
+    let provenance = "SELECT DISTINCT engine_version, git_commit, build FROM runs";
+    assert_eq!(sql(&db, provenance), sql(&reference, provenance));
+    assert_eq!(sql(&db, provenance).len(), 1);
+    assert!(
+        sql(&db, provenance)[0].iter().all(|v| v != "NULL"),
+        "provenance missing"
+    );
     let spool_dir = spool.canonicalize().unwrap();
     let names: Vec<String> = std::fs::read_dir(&spool_dir)
         .unwrap()

@@ -165,6 +165,18 @@ fn submit_then_status_then_query() {
         "SELECT count(*) FROM runs WHERE engine_version IS NOT NULL AND git_commit IS NOT NULL AND wall_s > 0 AND events > 0",
     );
     assert_eq!(prov, "count(*)\n8\n");
+    // The commit and build are the ones the binary that ran the workers names.
+    let version = study().arg("--version").output().unwrap();
+    let version = String::from_utf8(version.stdout).unwrap();
+    let (commit, build) = version
+        .trim()
+        .split_once("(commit ")
+        .and_then(|(_, rest)| rest.strip_suffix(')')?.split_once(", "))
+        .unwrap_or_else(|| panic!("unexpected --version: {version}"));
+    assert_eq!(
+        query(&db, "SELECT DISTINCT git_commit, build FROM runs"),
+        format!("git_commit,build\n{commit},{build}\n")
+    );
     // Aligned table output, and writes refused.
     let table = study()
         .args(["query", "--db"])

@@ -619,7 +619,7 @@ pub fn export(name: &str, db_path: &Path, dir: &Path) -> Result<(), Failure> {
         let (key, cols) = if table == "runs" {
             (
                 "id",
-                "t.id, t.point, t.replica, t.seed, t.state, t.attempts, t.n_total, t.n_b, t.alpha_a, t.alpha_b, t.alpha_ab, t.mass_a, t.mass_b, t.duration, t.measured_time, t.simulated_time, t.wall_s, t.cpu_s, t.events, t.collisions, t.engine_version, t.git_commit, t.stop_reason, t.spec",
+                "t.id, t.point, t.replica, t.seed, t.state, t.attempts, t.n_total, t.n_b, t.alpha_a, t.alpha_b, t.alpha_ab, t.mass_a, t.mass_b, t.duration, t.measured_time, t.simulated_time, t.wall_s, t.cpu_s, t.events, t.collisions, t.engine_version, t.git_commit, t.build, t.stop_reason, t.spec",
             )
         } else {
             ("run_id", "t.*")

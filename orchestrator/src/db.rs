@@ -49,7 +49,7 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 5] = [
+pub const MIGRATIONS: [(&str, &str); 6] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -66,6 +66,10 @@ pub const MIGRATIONS: [(&str, &str); 5] = [
     (
         "0005_warnings",
         include_str!("../../migrations/0005_warnings.sql"),
+    ),
+    (
+        "0006_build",
+        include_str!("../../migrations/0006_build.sql"),
     ),
 ];
 
@@ -544,10 +548,15 @@ pub fn end_attempt(
     tx.commit()
 }
 
-/// Provenance recorded with a finished run.
+/// Provenance recorded with a finished run: what the worker that ran it reported
+/// ([`crate::worker::Message::Result`]), which need not be the binary that stores it (a Slurm
+/// result is stored by whichever `study` collects it; a local sweep's workers are started
+/// from the binary's path, which a rebuild replaces). `None` where the worker did not say.
 pub struct Provenance {
     pub cpu_s: f64,
-    pub git_commit: String,
+    pub git_commit: Option<String>,
+    /// "plain build", "PGO build" or "instrumented build" ([`crate::BUILD`]).
+    pub build: Option<String>,
 }
 
 /// Stores a finished run's results: the run row, and every observable table (replacing
@@ -580,7 +589,7 @@ pub fn finish_in(
         "UPDATE runs SET state = 'done', finished = ?2, simulated_time = ?3, measured_time = ?4,
              wall_s = ?5, cpu_s = ?6, events = ?7, collisions = ?8, engine_version = ?9,
              git_commit = ?10, rng = ?11, stop_reason = ?12, results = ?13, pid = NULL,
-             owner_pid = NULL, last_error = NULL, warnings = ?14
+             owner_pid = NULL, last_error = NULL, warnings = ?14, build = ?15
          WHERE id = ?1",
         params![
             id,
@@ -598,7 +607,8 @@ pub fn finish_in(
                 .ok()
                 .and_then(|v| v.as_str().map(String::from)),
             json,
-            results.warnings.len() as i64
+            results.warnings.len() as i64,
+            prov.build
         ],
     )?;
     tx.execute(

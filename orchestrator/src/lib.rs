@@ -33,6 +33,11 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// Git commit it was built from (`-dirty` when built from uncommitted changes).
 pub const GIT_COMMIT: &str = env!("STUDY_GIT_COMMIT");
 
+/// Which build of that commit: "plain build", "PGO build" (`scripts/pgo-build.sh`) or
+/// "instrumented build" (its training step), from `build.rs`. The same results, other speeds;
+/// recorded with each run (`runs.build`) so that its wall time can be read.
+pub const BUILD: &str = env!("STUDY_BUILD");
+
 /// `study --version` text: version, commit and build ("plain build", "PGO build" from
 /// `scripts/pgo-build.sh`, or "instrumented build", its training step: the same results,
 /// other speeds).

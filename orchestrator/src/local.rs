@@ -91,7 +91,7 @@ struct Finished {
 }
 
 enum Outcome {
-    Done(Box<Results>, f64),
+    Done(Box<Results>, Provenance),
     Failed(String),
     Stopped,
 }
@@ -215,15 +215,12 @@ pub async fn sweep(
                 }
                 let Finished { id, attempt, outcome } = fin;
                 match outcome {
-                    Outcome::Done(results, cpu_s) => {
+                    Outcome::Done(results, prov) => {
                         let wall = results.run.wall_time_s;
                         let key = id.clone();
                         writer
                             .call(move |c| {
-                                db::finish(c, &key, attempt, &results, &Provenance {
-                                    cpu_s,
-                                    git_commit: crate::GIT_COMMIT.to_string(),
-                                })
+                                db::finish(c, &key, attempt, &results, &prov)
                             })
                             .await
                             .map_err(|e| Failure::Runtime(format!("storing {id}: {e}")))?;
@@ -323,7 +320,7 @@ async fn run_worker(
         buf
     });
     let mut lines = BufReader::new(child.stdout.take().expect("piped")).lines();
-    let mut result: Option<(Box<Results>, f64)> = None;
+    let mut result: Option<(Box<Results>, Provenance)> = None;
     let mut error: Option<String> = None;
     let mut killed = false;
     loop {
@@ -333,7 +330,9 @@ async fn run_worker(
                     Ok(Message::Progress { t, t_end, .. }) => {
                         let _ = progress.send(Progress { id: job.run_id.clone(), pid, t, t_end });
                     }
-                    Ok(Message::Result { results, cpu_s }) => result = Some((results, cpu_s)),
+                    Ok(Message::Result { results, cpu_s, git_commit, build }) => {
+                        result = Some((results, Provenance { cpu_s, git_commit, build }));
+                    }
                     Ok(Message::Error { message }) => error = Some(message),
                     Ok(Message::Started { schema_version, .. }) if schema_version != SCHEMA_VERSION => {
                         error = Some(format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"));
@@ -357,7 +356,7 @@ async fn run_worker(
         return Outcome::Stopped;
     }
     match (status, result) {
-        (Ok(s), Some((r, cpu))) if s.success() => Outcome::Done(r, cpu),
+        (Ok(s), Some((r, prov))) if s.success() => Outcome::Done(r, prov),
         (Ok(s), _) => {
             let tail: Vec<&str> = stderr.lines().rev().take(3).collect();
             let tail: Vec<&str> = tail.into_iter().rev().collect();

@@ -73,6 +73,12 @@ pub enum Message {
     Result {
         results: Box<Results>,
         cpu_s: f64,
+        /// The worker's own commit and build ([`crate::GIT_COMMIT`], [`crate::BUILD`]), the
+        /// run's provenance. Absent from the results of workers older than the field.
+        #[serde(default)]
+        git_commit: Option<String>,
+        #[serde(default)]
+        build: Option<String>,
     },
     Error {
         message: String,
@@ -452,5 +458,57 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, Strin
     Ok(Message::Result {
         results: Box::new(results),
         cpu_s: cpu_seconds(),
+        git_commit: Some(crate::GIT_COMMIT.to_string()),
+        build: Some(crate::BUILD.to_string()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A finished tiny run's results.
+    fn results() -> Results {
+        let spec = RunSpec::from_toml_str(
+            "[system]\nn_total = 20\nn_b = 5\n[run]\nwarmup = 0.0\nduration = 0.5\n",
+        )
+        .unwrap();
+        Run::new(&spec)
+            .unwrap()
+            .execute(&mut engine::NoHooks)
+            .unwrap()
+    }
+
+    #[test]
+    fn a_result_names_the_workers_commit_and_build_and_older_ones_still_parse() {
+        let line = serde_json::to_string(&Message::Result {
+            results: Box::new(results()),
+            cpu_s: 1.5,
+            git_commit: Some(crate::GIT_COMMIT.to_string()),
+            build: Some(crate::BUILD.to_string()),
+        })
+        .unwrap();
+        let Ok(Message::Result {
+            git_commit, build, ..
+        }) = serde_json::from_str(&line)
+        else {
+            panic!("not a result: {line}");
+        };
+        assert_eq!(git_commit.as_deref(), Some(crate::GIT_COMMIT));
+        assert_eq!(build.as_deref(), Some(crate::BUILD));
+        // A result file written before the two fields existed: stored with them unknown.
+        let mut old: serde_json::Value = serde_json::from_str(&line).unwrap();
+        let fields = old.as_object_mut().unwrap();
+        assert!(fields.remove("git_commit").is_some() && fields.remove("build").is_some());
+        let Ok(Message::Result {
+            git_commit,
+            build,
+            cpu_s,
+            ..
+        }) = serde_json::from_value(old)
+        else {
+            panic!("an older result line no longer parses");
+        };
+        assert_eq!((git_commit, build, cpu_s), (None, None, 1.5));
+    }
 }

@@ -4,7 +4,7 @@
 use super::queue::{self, ArrayView, Task};
 use super::store::{self, Ending, Held, Ingested};
 use super::{Spool, copy_atomic};
-use crate::db;
+use crate::db::{self, Provenance};
 use crate::error::Failure;
 use crate::worker::Message;
 use rusqlite::Connection;
@@ -150,8 +150,18 @@ pub fn ingest_file(
     let text = std::fs::read_to_string(&path)
         .map_err(|e| Failure::Runtime(format!("{}: {e}", path.display())))?;
     let outcome = match serde_json::from_str::<Message>(text.trim()) {
-        Ok(Message::Result { results, cpu_s }) => {
-            match store::ingest(conn, id, &results, cpu_s).map_err(sql(db_path))? {
+        Ok(Message::Result {
+            results,
+            cpu_s,
+            git_commit,
+            build,
+        }) => {
+            let prov = Provenance {
+                cpu_s,
+                git_commit,
+                build,
+            };
+            match store::ingest(conn, id, &results, &prov).map_err(sql(db_path))? {
                 Ingested::Stored => {
                     let ckpt = spool.checkpoint(id);
                     let local = crate::local::checkpoint_path(db_path, id);

@@ -344,7 +344,7 @@ pub fn ingest(
     conn: &mut Connection,
     id: &str,
     results: &Results,
-    cpu_s: f64,
+    prov: &Provenance,
 ) -> rusqlite::Result<Ingested> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     let row: Option<(String, Option<i64>)> = tx
@@ -360,16 +360,7 @@ pub fn ingest(
     if state == "done" {
         return Ok(Ingested::AlreadyDone);
     }
-    db::finish_in(
-        &tx,
-        id,
-        attempt_row.unwrap_or(0),
-        results,
-        &Provenance {
-            cpu_s,
-            git_commit: crate::GIT_COMMIT.to_string(),
-        },
-    )?;
+    db::finish_in(&tx, id, attempt_row.unwrap_or(0), results, prov)?;
     tx.execute(
         "UPDATE runs SET slurm_state = 'COMPLETED', slurm_since = ?2 WHERE id = ?1",
         params![id, db::now()],
