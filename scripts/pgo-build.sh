@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # pgo-build.sh - build the study binary with profile-guided optimisation (PGO): an instrumented
 # build runs `study bench --quick` (every engine path: open beds, wide cells, the periodic box,
-# the lookahead at large N, every observable, the run driver, SQLite), and rustc compiles the
+# the lookahead at large N, every observable, the run driver, SQLite) and the N = 10^6 box of
+# `study bench` (so that large N weighs in the profile too), and rustc compiles the
 # binary again knowing which branches those runs took. Same source, same floating-point
 # operations: the results are the same bit for bit (checked at the end), only faster.
 # See scripts/README.md.
@@ -15,8 +16,8 @@ Builds target/pgo/study, the study binary optimised with a profile of its own ru
 
   First, rustup component add llvm-tools (for llvm-profdata), if it is missing. Then:
   1. an instrumented build (target/pgo/instrumented);
-  2. the training: 'study bench --quick' with it (log in target/pgo/training.log), and
-     llvm-profdata merge -> target/pgo/study.profdata;
+  2. the training: 'study bench --quick', then the N = 10^6 row of 'study bench', with it
+     (log in target/pgo/training.log), and llvm-profdata merge -> target/pgo/study.profdata;
   3. the optimised build (target/pgo/optimised), copied to target/pgo/study;
   4. a check: studies/runs/fig1a.toml run by target/pgo/study and by the plain release
      build (cargo build --release) must give the same events and results.
@@ -53,9 +54,14 @@ step "1/4 instrumented build"
 CARGO_TARGET_DIR=$out/instrumented RUSTFLAGS="${RUSTFLAGS:-} -Cprofile-generate=$out/profiles" \
   cargo build --release --bin study --target "$host"
 
-step "2/4 training: study bench --quick (log: $out/training.log)"
+step "2/4 training: study bench --quick, then its N = 10^6 box (log: $out/training.log)"
 scratch=$(mktemp -d)
-"$out/instrumented/$host/release/study" bench --quick --db "$scratch/bench.db" > "$out/training.log" 2>&1
+trained="$out/instrumented/$host/release/study"
+"$trained" bench --quick --db "$scratch/bench.db" > "$out/training.log" 2>&1
+# The quick bench's largest box is N = 10^5. Without a larger one the profile lays the shared
+# code out for small systems only: N = 10^6 ran 1.029x the plain build's time (10 alternated
+# rounds), 1.015x with this row, and Fig. 1a's 0.964 stayed (docs/bench/event_loop.md, "Stop 24").
+"$trained" bench --only "eta=0.5, N=1000000" --db "$scratch/bench.db" >> "$out/training.log" 2>&1
 rm -rf "$scratch"
 "$profdata" merge -o "$out/study.profdata" "$out/profiles"
 
