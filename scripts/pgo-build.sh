@@ -22,7 +22,7 @@ Builds target/pgo/study, the study binary optimised with a profile of its own ru
   4. a check: studies/runs/fig1a.toml run by target/pgo/study and by the plain release
      build (cargo build --release) must give the same events and results.
 
-Took 361 s on a 2-core machine. Needs rustup (the component) and python3 (the check).
+Took 381 s on a 2-core machine (stop 24, from an empty target/pgo). Needs rustup (the component) and python3 (the check).
 EOF
 }
 
