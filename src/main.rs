@@ -171,7 +171,7 @@ enum Command {
     /// soft-sphere model against this engine: simulated time per wall second and how far the
     /// profiles differ ("lammps", about 4 minutes; skipped with a note otherwise); `study
     /// status` on 100 000 runs ("status"). `--only paper` instead runs studies/paper.toml into
-    /// a scratch database and reports its wall time and core-hours (16–28 minutes on 2
+    /// a scratch database and reports its wall time and core-hours (15–28 minutes on 2
     /// cores, as fast as the machine is that day). Compare ratios from one invocation: the
     /// machine may be shared.
     Bench {

@@ -455,6 +455,8 @@ pub fn main(
     only: Option<&str>,
 ) -> Result<(), Failure> {
     let wanted = |name: &str| only.is_none_or(|o| name.contains(o));
+    // Which binary measured what follows (commit and build: plain or PGO), whatever the cases.
+    println!("study {}", crate::VERSION_LINE);
     let mut rows = Vec::new();
     let mut engine_cases = cases(quick).into_iter();
     // Fig. 1a first, then what observing costs, then the rest (smallest first, so each
@@ -498,7 +500,6 @@ pub fn main(
         }
     }
     if !rows.is_empty() {
-        println!("study {}", crate::VERSION_LINE);
         print!("{}", table(&rows));
         print!("{}", summary(&rows));
     }
