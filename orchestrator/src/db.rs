@@ -548,15 +548,30 @@ pub fn end_attempt(
     tx.commit()
 }
 
-/// Provenance recorded with a finished run: what the worker that ran it reported
-/// ([`crate::worker::Message::Result`]), which need not be the binary that stores it (a Slurm
-/// result is stored by whichever `study` collects it; a local sweep's workers are started
-/// from the binary's path, which a rebuild replaces). `None` where the worker did not say.
+/// Provenance recorded with a finished run: what the worker that ran it reported (the
+/// fields of its [`crate::worker::Message::Result`]), which need not be the binary that
+/// stores it (a Slurm result is stored by whichever `study` collects it; a local sweep's
+/// workers are started from the binary's path, which a rebuild replaces). `None` where the
+/// worker did not say (results written before the two fields existed).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Provenance {
     pub cpu_s: f64,
+    #[serde(default)]
     pub git_commit: Option<String>,
     /// "plain build", "PGO build" or "instrumented build" ([`crate::BUILD`]).
+    #[serde(default)]
     pub build: Option<String>,
+}
+
+impl Provenance {
+    /// This process's: `cpu_s` of CPU time, and the commit and build it was compiled from.
+    pub fn of_this_binary(cpu_s: f64) -> Provenance {
+        Provenance {
+            cpu_s,
+            git_commit: Some(crate::GIT_COMMIT.to_string()),
+            build: Some(crate::BUILD.to_string()),
+        }
+    }
 }
 
 /// Stores a finished run's results: the run row, and every observable table (replacing

@@ -330,9 +330,7 @@ async fn run_worker(
                     Ok(Message::Progress { t, t_end, .. }) => {
                         let _ = progress.send(Progress { id: job.run_id.clone(), pid, t, t_end });
                     }
-                    Ok(Message::Result { results, cpu_s, git_commit, build }) => {
-                        result = Some((results, Provenance { cpu_s, git_commit, build }));
-                    }
+                    Ok(Message::Result { results, provenance }) => result = Some((results, provenance)),
                     Ok(Message::Error { message }) => error = Some(message),
                     Ok(Message::Started { schema_version, .. }) if schema_version != SCHEMA_VERSION => {
                         error = Some(format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"));

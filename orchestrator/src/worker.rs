@@ -23,6 +23,7 @@
 //! `STUDY_FAULT_INJECT=slow:MS` sleeps MS milliseconds after every sample (a long run in a
 //! short test, with the same results).
 
+use crate::db::Provenance;
 use crate::error::Failure;
 use engine::results::Results;
 use engine::{Hooks, Run, RunSpec};
@@ -72,13 +73,10 @@ pub enum Message {
     },
     Result {
         results: Box<Results>,
-        cpu_s: f64,
-        /// The worker's own commit and build ([`crate::GIT_COMMIT`], [`crate::BUILD`]), the
-        /// run's provenance. Absent from the results of workers older than the field.
-        #[serde(default)]
-        git_commit: Option<String>,
-        #[serde(default)]
-        build: Option<String>,
+        /// The worker's CPU time, commit and build, recorded as the run's provenance: fields
+        /// `cpu_s`, `git_commit`, `build` of this message.
+        #[serde(flatten)]
+        provenance: Provenance,
     },
     Error {
         message: String,
@@ -457,9 +455,7 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, Strin
     }
     Ok(Message::Result {
         results: Box::new(results),
-        cpu_s: cpu_seconds(),
-        git_commit: Some(crate::GIT_COMMIT.to_string()),
-        build: Some(crate::BUILD.to_string()),
+        provenance: Provenance::of_this_binary(cpu_seconds()),
     })
 }
 
@@ -483,13 +479,14 @@ mod tests {
     fn a_result_names_the_workers_commit_and_build_and_older_ones_still_parse() {
         let line = serde_json::to_string(&Message::Result {
             results: Box::new(results()),
-            cpu_s: 1.5,
-            git_commit: Some(crate::GIT_COMMIT.to_string()),
-            build: Some(crate::BUILD.to_string()),
+            provenance: Provenance::of_this_binary(1.5),
         })
         .unwrap();
         let Ok(Message::Result {
-            git_commit, build, ..
+            provenance: Provenance {
+                git_commit, build, ..
+            },
+            ..
         }) = serde_json::from_str(&line)
         else {
             panic!("not a result: {line}");
@@ -500,15 +497,14 @@ mod tests {
         let mut old: serde_json::Value = serde_json::from_str(&line).unwrap();
         let fields = old.as_object_mut().unwrap();
         assert!(fields.remove("git_commit").is_some() && fields.remove("build").is_some());
-        let Ok(Message::Result {
+        let Ok(Message::Result { provenance, .. }) = serde_json::from_value(old) else {
+            panic!("an older result line no longer parses");
+        };
+        let Provenance {
             git_commit,
             build,
             cpu_s,
-            ..
-        }) = serde_json::from_value(old)
-        else {
-            panic!("an older result line no longer parses");
-        };
+        } = provenance;
         assert_eq!((git_commit, build, cpu_s), (None, None, 1.5));
     }
 }

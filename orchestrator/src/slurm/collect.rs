@@ -4,7 +4,7 @@
 use super::queue::{self, ArrayView, Task};
 use super::store::{self, Ending, Held, Ingested};
 use super::{Spool, copy_atomic};
-use crate::db::{self, Provenance};
+use crate::db;
 use crate::error::Failure;
 use crate::worker::Message;
 use rusqlite::Connection;
@@ -152,28 +152,19 @@ pub fn ingest_file(
     let outcome = match serde_json::from_str::<Message>(text.trim()) {
         Ok(Message::Result {
             results,
-            cpu_s,
-            git_commit,
-            build,
-        }) => {
-            let prov = Provenance {
-                cpu_s,
-                git_commit,
-                build,
-            };
-            match store::ingest(conn, id, &results, &prov).map_err(sql(db_path))? {
-                Ingested::Stored => {
-                    let ckpt = spool.checkpoint(id);
-                    let local = crate::local::checkpoint_path(db_path, id);
-                    if ckpt.exists() && copy_atomic(&ckpt, &local).is_ok() {
-                        db::set_checkpoint(conn, id, &local.display().to_string())
-                            .map_err(sql(db_path))?;
-                    }
-                    FileOutcome::Stored
+            provenance,
+        }) => match store::ingest(conn, id, &results, &provenance).map_err(sql(db_path))? {
+            Ingested::Stored => {
+                let ckpt = spool.checkpoint(id);
+                let local = crate::local::checkpoint_path(db_path, id);
+                if ckpt.exists() && copy_atomic(&ckpt, &local).is_ok() {
+                    db::set_checkpoint(conn, id, &local.display().to_string())
+                        .map_err(sql(db_path))?;
                 }
-                Ingested::AlreadyDone => FileOutcome::Duplicate,
+                FileOutcome::Stored
             }
-        }
+            Ingested::AlreadyDone => FileOutcome::Duplicate,
+        },
         other => {
             let why = match other {
                 Ok(Message::Error { message }) => message,
