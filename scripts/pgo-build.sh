@@ -58,9 +58,9 @@ step "2/4 training: study bench --quick, then its N = 10^6 box (log: $out/traini
 scratch=$(mktemp -d)
 trained="$out/instrumented/$host/release/study"
 "$trained" bench --quick --db "$scratch/bench.db" > "$out/training.log" 2>&1
-# The quick bench's largest box is N = 10^5. Without a larger one the profile lays the shared
-# code out for small systems only: N = 10^6 ran 1.029x the plain build's time (10 alternated
-# rounds), 1.015x with this row, and Fig. 1a's 0.964 stayed (docs/bench/event_loop.md, "Stop 24").
+# The quick bench's largest box is N = 10^5. Trained on it alone, the PGO build ran N = 10^6 at
+# 1.029x the plain build's time (10 alternated rounds); with this row too, 1.015x, and Fig. 1a
+# kept its 0.964 (docs/bench/event_loop.md, "Stop 24").
 "$trained" bench --only "eta=0.5, N=1000000" --db "$scratch/bench.db" >> "$out/training.log" 2>&1
 rm -rf "$scratch"
 "$profdata" merge -o "$out/study.profdata" "$out/profiles"

@@ -443,9 +443,9 @@ fn progress(rows: &[Row]) {
     }
 }
 
-/// `study bench`: every case whose name contains `only` (all when `None`), the binary's
-/// version line (commit and build: plain or PGO) and the table on stdout (and as CSV to
-/// `csv`), progress on stderr; then run time against error ("accuracy", CSV beside as
+/// `study bench`: first the binary's version line (commit and build: plain or PGO) on stdout,
+/// whatever is measured; then every case whose name contains `only` (all when `None`), the
+/// table on stdout (and as CSV to `csv`), progress on stderr; then run time against error ("accuracy", CSV beside as
 /// `*.accuracy.csv`), LAMMPS against the engine ("lammps", skipped with a note where LAMMPS
 /// is not installed), `study status` timed ("status"), and, only with `only = "paper"`, the
 /// whole paper.
