@@ -129,6 +129,35 @@ fn equilibrium_fluid_pair_correlation() {
     assert!((s["temperature_a"].value - 1.0).abs() < 1e-9);
 }
 
+/// The contact value in a dense elastic fluid (η = 0.6), where g(r) falls steeply from
+/// contact: χ from the histogram equals χ from the collision frequency and from Liu's
+/// equation of state. A straight line through g(r) near contact gave χ 2% low here, 12 of
+/// the combined standard errors (`contact_value` in `observe/pairs.rs`).
+#[test]
+fn contact_value_of_a_dense_fluid() {
+    let eta = 0.6;
+    let mut spec = common::periodic_box(1024, eta, 31);
+    spec.run.warmup = 20.0;
+    spec.run.duration = 400.0;
+    spec.run.sample_interval = 0.5;
+    spec.observables = common::spec(
+        "[observables]\npair_correlation = { r_max = 2.0, dr = 0.02 }\ncollisions = {}\n",
+    )
+    .observables;
+    let s = run(&spec).scalars;
+    let chi_eos = Scalar {
+        value: (common::liu(eta) - 1.0) / (2.0 * eta),
+        error: 0.002 * common::liu(eta) / (2.0 * eta),
+        tau_int: None,
+    };
+    println!(
+        "chi histogram {:?}, collisions {:?}, EoS {:?}",
+        s["chi_aa"], s["chi_collisions_aa"], chi_eos
+    );
+    assert!(agree(s["chi_aa"], s["chi_collisions_aa"], 3.0));
+    assert!(agree(s["chi_aa"], chi_eos, 3.0));
+}
+
 /// Spread over seeds against the reported errors: (mean, spread / rms error) of each
 /// named quantity, printed.
 fn honesty(name: &str, values: &[f64], errors: &[f64]) -> f64 {

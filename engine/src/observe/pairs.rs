@@ -712,8 +712,16 @@ impl PairObserver {
     }
 }
 
-/// χ = g(σ⁺): weighted least-squares line through the bins in [σ, σ + 0.1σ] (at least
-/// three bins), evaluated at σ; the error follows from the fit's covariance.
+/// χ = g(σ⁺): a weighted least-squares line through ln g(r) over the bins in [σ, σ + 0.1σ]
+/// (at least three), ln g = a + b (r − σ), evaluated at σ: χ = eᵃ, with error χ·σ_a from
+/// the fit's covariance and each bin's ln-error δg/g.
+///
+/// Near contact g(r) falls off roughly exponentially, the more steeply the denser the
+/// fluid, and a line through g itself comes out low. Elastic box at η = 0.6, N = 1024, 400
+/// time units, bins of 0.02σ (test `contact_value_of_a_dense_fluid`): the line through g gave
+/// 4.457 ± 0.008, the line through ln g 4.542 ± 0.009, the collision rate 4.554 ± 0.002 and
+/// Liu's equation of state 4.543. Empty bins (no pairs yet) are left out; a bin with pairs
+/// but no spread estimate is given a ln-error of 1, the weight of about one count.
 fn contact_value(
     g: &[Option<f64>],
     err: &[Option<f64>],
@@ -724,13 +732,14 @@ fn contact_value(
     let (mut s, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let mut used = 0;
     for k in 0..n_fit {
-        let (Some(y), Some(e)) = (g[k], err[k]) else {
+        let (Some(g), Some(e)) = (g[k], err[k]) else {
             continue;
         };
-        // Empty contact bins (no pairs yet) carry error 0: give them the error of one count.
-        let e = if e > 0.0 { e } else { y.max(1e-12) };
-        let w = 1.0 / (e * e);
-        let x = h.r_centre(k, sigma) - sigma;
+        if !(g > 0.0) {
+            continue;
+        }
+        let e = if e > 0.0 { e / g } else { 1.0 };
+        let (w, x, y) = (1.0 / (e * e), h.r_centre(k, sigma) - sigma, g.ln());
         s += w;
         sx += w * x;
         sy += w * y;
@@ -745,9 +754,9 @@ fn contact_value(
     if !(det > 0.0) {
         return None;
     }
-    // Intercept a = (sxx·sy − sx·sxy)/det at x = 0, variance sxx/det.
-    let value = (sxx * sy - sx * sxy) / det;
-    let error = (sxx / det).sqrt();
+    // Intercept a = (sxx·sy − sx·sxy)/det at r = σ, variance sxx/det.
+    let value = ((sxx * sy - sx * sxy) / det).exp();
+    let error = value * (sxx / det).sqrt();
     (value.is_finite() && error.is_finite()).then_some(Scalar {
         value,
         error,
