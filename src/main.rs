@@ -19,7 +19,8 @@ use std::process::ExitCode;
         with error bars, and the tools to run and query sweeps."
 )]
 struct Cli {
-    /// The run database.
+    /// The run database, for the commands that use one (default: $STUDY_DB, else study.db
+    /// here); run, bench, stress and worker use none.
     #[arg(long, global = true, value_name = "PATH")]
     db: Option<PathBuf>,
     #[command(subcommand)]
@@ -37,8 +38,8 @@ enum Command {
         /// The study file (TOML: [study], [base], [grid], [[cases]]).
         file: PathBuf,
         /// Worker processes (default: the number of cores).
-        #[arg(long, short)]
-        workers: Option<usize>,
+        #[arg(long, short, value_parser = clap::value_parser!(u64).range(1..))]
+        workers: Option<u64>,
         /// Where the runs go: worker processes here, or Slurm job arrays (then `study
         /// status` or `study collect` gathers the results).
         #[arg(long, value_enum, default_value = "local")]
@@ -63,12 +64,15 @@ enum Command {
     },
     /// Run a study again from the file kept in the database (the same as re-submitting it).
     Resume {
+        /// The study's name (its [study] name; `study status` lists them).
         name: String,
-        #[arg(long, short)]
-        workers: Option<usize>,
+        /// Worker processes (default: the number of cores).
+        #[arg(long, short, value_parser = clap::value_parser!(u64).range(1..))]
+        workers: Option<u64>,
         /// Where the runs go (as for submit).
         #[arg(long, value_enum, default_value = "local")]
         backend: Backend,
+        /// No progress output.
         #[arg(long, short)]
         quiet: bool,
         #[command(flatten)]
@@ -76,7 +80,10 @@ enum Command {
     },
     /// Stop a study's running workers (from another terminal) or scancel its Slurm tasks;
     /// their runs return to pending.
-    Cancel { name: String },
+    Cancel {
+        /// The study's name.
+        name: String,
+    },
     /// Ingest the results of finished Slurm tasks and detect failed, cancelled or requeued
     /// ones (`study status` does it too).
     Collect {
@@ -84,16 +91,23 @@ enum Command {
         name: Option<String>,
     },
     /// Put a study's failed runs back to pending (then `study resume NAME`).
-    Retry { name: String },
+    Retry {
+        /// The study's name.
+        name: String,
+    },
     /// Read-only SQL over the database: an aligned table, or CSV.
     Query {
         /// The statement (writing statements are refused).
         sql: String,
+        /// Values bound to ?1, ?2, … in the statement (e.g. the study of a claim's query).
+        values: Vec<String>,
+        /// CSV (a header line, then one line per row) instead of an aligned table.
         #[arg(long)]
         csv: bool,
     },
     /// Write a study's tables as CSV files.
     Export {
+        /// The study's name.
         name: String,
         /// Directory for the CSV files.
         #[arg(long, value_name = "DIR")]
@@ -117,7 +131,7 @@ enum Command {
     /// The paper's claims against our numbers: statement, our value ± error, agree or not, and
     /// the SQL that gives it.
     Claims {
-        /// The study whose runs decide (default: paper).
+        /// The study whose runs decide.
         #[arg(default_value = "paper")]
         study: String,
         /// A Markdown table (as in the README).
@@ -257,8 +271,10 @@ impl SlurmFlags {
 }
 
 fn main() -> ExitCode {
+    use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none())
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
@@ -275,8 +291,23 @@ fn main() -> ExitCode {
     }
 }
 
-fn workers(n: Option<usize>) -> usize {
-    n.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+fn workers(n: Option<u64>) -> usize {
+    n.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    )
+}
+
+/// For the commands that only print (status, query, claims): a closed stdout (`study query
+/// … | head`) ends the process quietly by SIGPIPE, as it does other Unix tools, instead of
+/// a panic in `println!`. Not for sweeps, whose coordinator must outlive a worker's closed
+/// pipe.
+fn die_quietly_on_closed_stdout() {
+    #[cfg(unix)]
+    // SAFETY: restores the default disposition of one signal, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }
 
 fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
@@ -299,7 +330,10 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
                 slurm: slurm.resources(),
             },
         ),
-        Command::Status { name, json } => commands::status(name.as_deref(), db, json),
+        Command::Status { name, json } => {
+            die_quietly_on_closed_stdout();
+            commands::status(name.as_deref(), db, json)
+        }
         Command::Resume {
             name,
             workers: n,
@@ -319,7 +353,10 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         ),
         Command::Cancel { name } => commands::cancel(&name, db),
         Command::Retry { name } => commands::retry(&name, db),
-        Command::Query { sql, csv } => commands::query(&sql, db, csv),
+        Command::Query { sql, values, csv } => {
+            die_quietly_on_closed_stdout();
+            commands::query(&sql, &values, db, csv)
+        }
         Command::Export { name, csv } => commands::export(&name, db, &csv),
         Command::Collect { name } => slurm::collect_command(db, name.as_deref()),
         Command::Worker { job, result } => worker::main(job.as_deref(), result.as_deref()),
@@ -332,7 +369,10 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
             long: Some(collisions),
             ..
         } => orchestrator::stress::long(collisions as u64, 10_000_000),
-        Command::Claims { study, markdown } => orchestrator::claims::claims(db, &study, markdown),
+        Command::Claims { study, markdown } => {
+            die_quietly_on_closed_stdout();
+            orchestrator::claims::claims(db, &study, markdown)
+        }
         Command::Plot { what, out, study } => {
             let written = orchestrator::plot::plot(&what, db, &out, study.as_deref())?;
             for f in &written.files {

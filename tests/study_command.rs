@@ -209,6 +209,116 @@ fn submit_then_status_then_query() {
         .success();
     let scalars = std::fs::read_to_string(d.path("out/scalars.csv")).unwrap();
     assert!(scalars.lines().count() > 8 * 10);
+    // Values bind to ?1, ?2, … (the claims' queries take the study as ?1).
+    let bound = study()
+        .args(["query", "--csv", "--db"])
+        .arg(&db)
+        .args([
+            "SELECT count(*) FROM study_runs WHERE study = ?1 AND active = ?2",
+            "tiny",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8(bound.stdout).unwrap(), "count(*)\n8\n");
+    // The export's seeds are the unsigned numbers a spec takes; the table holds their bits.
+    let runs = std::fs::read_to_string(d.path("out/runs.csv")).unwrap();
+    let mut exported: Vec<u64> = runs
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    let mut stored: Vec<u64> = query(&db, "SELECT seed FROM runs")
+        .lines()
+        .skip(1)
+        .map(|l| l.parse::<i64>().unwrap() as u64)
+        .collect();
+    exported.sort_unstable();
+    stored.sort_unstable();
+    assert_eq!(exported, stored);
+    // A cell wider than a format width may be (65 535) is printed whole.
+    let wide = study()
+        .args(["query", "--db"])
+        .arg(&db)
+        .arg("SELECT replace(hex(zeroblob(40000)), '00', 'xy') AS wide")
+        .output()
+        .unwrap();
+    assert!(
+        wide.status.success(),
+        "{}",
+        String::from_utf8_lossy(&wide.stderr)
+    );
+    assert_eq!(wide.stdout.len(), "wide\n".len() + 2 * 80_001);
+    // A reader that stops early (`| head`) ends the query quietly, without a panic.
+    let mut child = std::process::Command::new(bin())
+        .args(["query", "--db"])
+        .arg(&db)
+        .arg("SELECT replace(hex(zeroblob(40000)), '00', 'xy') AS wide")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let closed = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&closed.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(closed.status.signal(), Some(libc::SIGPIPE), "{stderr}");
+    }
+    // The claims of a study that holds none of the paper's points decide nothing; an
+    // unknown study is an error.
+    let claims = study()
+        .args(["claims", "tiny", "--db"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert!(claims.status.success());
+    let claims = String::from_utf8(claims.stdout).unwrap();
+    assert!(
+        !claims.contains("agree: yes") && !claims.contains("agree: no"),
+        "{claims}"
+    );
+    let unknown = study()
+        .args(["claims", "tinny", "--db"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert_eq!(unknown.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny`"));
+}
+
+/// Commands given a database that does not exist (a mistyped --db) say so and create
+/// nothing: no empty database, no figure directory.
+#[test]
+fn commands_on_a_missing_database_create_nothing() {
+    let d = Dir::new();
+    for args in [
+        &["plot", "all"][..],
+        &["retry", "tiny"],
+        &["cancel", "tiny"],
+        &["status"],
+        &["query", "SELECT 1"],
+        &["claims"],
+        &["export", "tiny", "--csv", "out"],
+        &["resume", "tiny"],
+    ] {
+        let out = study()
+            .current_dir(d.dir.path())
+            .args(args)
+            .args(["--db", "typo.db"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains("typo.db: no such database"),
+            "{args:?}: {stderr}"
+        );
+        let left: Vec<_> = std::fs::read_dir(d.dir.path()).unwrap().collect();
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
 }
 
 #[test]

@@ -427,7 +427,7 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
         }
         if s.warned > 0 {
             println!(
-                "  {} {} the model's regime (collapse, solid layer): SELECT id, \
+                "  {} {} the model's regime (a collapse, a solid layer: see its warnings): SELECT id, \
                  json_extract(results, '$.warnings') FROM runs WHERE warnings > 0",
                 s.warned,
                 if s.warned == 1 {
@@ -457,10 +457,7 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
 /// `study cancel NAME`: asks the running sweep to stop; runs whose orchestrator is gone go
 /// back to pending at once.
 pub fn cancel(name: &str, db_path: &Path) -> Result<(), Failure> {
-    if !db_path.exists() {
-        return Err(Failure::input(db_path, "no such database"));
-    }
-    let conn = db::open(db_path)?;
+    let conn = db::open_existing(db_path)?;
     let n = conn
         .execute(
             "UPDATE studies SET cancel_requested = 1 WHERE name = ?1",
@@ -498,7 +495,7 @@ pub fn cancel(name: &str, db_path: &Path) -> Result<(), Failure> {
 
 /// `study retry NAME`: failed runs go back to pending with a fresh attempt count.
 pub fn retry(name: &str, db_path: &Path) -> Result<(), Failure> {
-    let conn = db::open(db_path)?;
+    let conn = db::open_existing(db_path)?;
     db::require_study(&conn, db_path, name)?;
     let n = conn
         .execute(
@@ -524,7 +521,9 @@ fn cell(v: ValueRef, null: &str) -> String {
 }
 
 /// `study query "SQL" [--csv]`: read-only SQL.
-pub fn query(sql: &str, db_path: &Path, csv_out: bool) -> Result<(), Failure> {
+/// `study query SQL [VALUE...]`: the values are bound to ?1, ?2, … as text (SQLite compares
+/// them with numbers by the columns' affinity), so the claims' queries run as printed.
+pub fn query(sql: &str, values: &[String], db_path: &Path, csv_out: bool) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
     let mut stmt = conn
         .prepare(sql)
@@ -537,7 +536,7 @@ pub fn query(sql: &str, db_path: &Path, csv_out: bool) -> Result<(), Failure> {
     let names: Vec<String> = stmt.column_names().map(|s| s.to_string()).collect();
     let n = names.len();
     let mut rows = stmt
-        .query([])
+        .query(rusqlite::params_from_iter(values))
         .map_err(|e| Failure::Input(format!("query: {e}")))?;
     let mut table: Vec<Vec<String>> = Vec::new();
     let stdout = std::io::stdout();
@@ -578,7 +577,9 @@ pub fn query(sql: &str, db_path: &Path, csv_out: bool) -> Result<(), Failure> {
         cells
             .iter()
             .zip(&widths)
-            .map(|(c, w)| format!("{c:<w$}"))
+            // Padded by hand: a format width is limited to 65 535 (a run's `results` JSON
+            // is longer).
+            .map(|(c, w)| format!("{c}{}", " ".repeat(w.saturating_sub(c.chars().count()))))
             .collect::<Vec<_>>()
             .join("  ")
             .trim_end()
@@ -638,7 +639,16 @@ pub fn export(name: &str, db_path: &Path, dir: &Path) -> Result<(), Failure> {
         let mut count = 0;
         while let Some(row) = rows.next().map_err(sql_err(db_path))? {
             let cells: Vec<String> = (0..names.len())
-                .map(|i| row.get_ref(i).map(|v| cell(v, "")))
+                .map(|i| {
+                    row.get_ref(i).map(|v| match v {
+                        // SQLite's integers are signed: the seed's 64 bits are stored as
+                        // one, and written out as the unsigned number a spec takes.
+                        ValueRef::Integer(seed) if table == "runs" && names[i] == "seed" => {
+                            (seed as u64).to_string()
+                        }
+                        v => cell(v, ""),
+                    })
+                })
                 .collect::<Result<_, _>>()
                 .map_err(sql_err(db_path))?;
             w.write_record(&cells)

@@ -120,14 +120,27 @@ pub fn open(path: &Path) -> Result<Connection, Failure> {
     Ok(conn)
 }
 
-/// Opens an existing database read-only (status, query, export): never blocks a writer.
-pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
-    if !path.exists() {
-        return Err(Failure::input(
+/// Opens an existing database for writing (retry, cancel, plot): a mistyped `--db` is an
+/// error, not a new empty database.
+pub fn open_existing(path: &Path) -> Result<Connection, Failure> {
+    require_exists(path)?;
+    open(path)
+}
+
+fn require_exists(path: &Path) -> Result<(), Failure> {
+    if path.exists() {
+        Ok(())
+    } else {
+        Err(Failure::input(
             path,
             "no such database (submit a study first, or pass --db)",
-        ));
+        ))
     }
+}
+
+/// Opens an existing database read-only (status, query, export): never blocks a writer.
+pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
+    require_exists(path)?;
     let conn = Connection::open_with_flags(
         path,
         OpenFlags::SQLITE_OPEN_READ_ONLY

@@ -106,7 +106,7 @@ pub fn plot(
     study: Option<&str>,
 ) -> Result<Written, Failure> {
     chart::register_font()?;
-    let conn = db::open(db_path)?;
+    let conn = db::open_existing(db_path)?;
     let targets = targets(&conn, what, study)?;
     std::fs::create_dir_all(out).map_err(|e| Failure::input(out, e))?;
     let mut written = Written::default();
