@@ -1,6 +1,6 @@
 //! `study claims [STUDY] [--markdown]`: the paper's claims, one row each: the paper's
 //! statement, our value with its error, whether they agree, and the SQL that gives our value
-//! (run it with `study query`). `?1` in each query is the study (default `paper`).
+//! (run it with `study query "SQL" STUDY`). `?1` in each query is the study (default `paper`).
 //!
 //! Agreement is decided against the error bars: a sign or an order is established when it
 //! holds by more than two standard errors; a number the paper gives to one or two digits
@@ -49,6 +49,19 @@ fn full(rows: &[Row]) -> Vec<Vec<f64>> {
     rows.iter()
         .filter_map(|r| r.iter().copied().collect::<Option<Vec<f64>>>())
         .collect()
+}
+
+/// The verdict on a sign or an order claimed over several points: contradicted beyond 2σ at
+/// any point, no; else established beyond 2σ at most of them, yes; else the runs cannot
+/// decide.
+fn established(holds: usize, against: usize, points: usize) -> Option<bool> {
+    if against > 0 {
+        Some(false)
+    } else if 2 * holds > points {
+        Some(true)
+    } else {
+        None
+    }
 }
 
 /// Weighted least-squares slope of y(x) with its error.
@@ -190,7 +203,7 @@ pub const CLAIMS: &[Claim] = &[
                     r.len(),
                     if unresolved.is_empty() { "none".to_string() } else { unresolved.join(" ") }
                 ),
-                agree: Some(against == 0),
+                agree: established(resolved, against, r.len()),
             }
         },
     },
@@ -293,6 +306,12 @@ pub const CLAIMS: &[Claim] = &[
         judge: |rows| {
             let r = full(rows);
             let Some(min) = r.first() else { return missing() };
+            if r.len() < 3 {
+                return Verdict {
+                    ours: format!("{} mass ratio(s): a smallest δ needs at least three", r.len()),
+                    agree: None,
+                };
+            }
             Verdict {
                 ours: format!("smallest δ = {} at m_B/m_A = {}", pm(min[1], min[2]), min[0]),
                 agree: Some(min[1] > 2.0 * min[2] && (min[0] - 0.37).abs() <= 0.1),
@@ -341,7 +360,7 @@ pub const CLAIMS: &[Claim] = &[
                     "both orders hold beyond 2σ at {ok} of {} points; reversed beyond 2σ at {against}",
                     r.len()
                 ),
-                agree: Some(against == 0),
+                agree: established(ok, against, r.len()),
             }
         },
     },
@@ -357,7 +376,7 @@ pub const CLAIMS: &[Claim] = &[
         judge: |rows| match full(rows).first() {
             Some(r) => Verdict {
                 ours: format!(
-                    "χ_BB = {} (linear extrapolation); first bin g_BB = {:.1}, with the paper's slab-mean normalisation {:.1}",
+                    "χ_BB = {} (extrapolated from ln g); first bin g_BB = {:.1}, with the paper's slab-mean normalisation {:.1}",
                     pm(r[0], r[1]),
                     r[2],
                     r[3]
@@ -419,7 +438,7 @@ pub const CLAIMS: &[Claim] = &[
             let negative = r.iter().filter(|x| x[2] < -2.0 * x[3]).count();
             Verdict {
                 ours: format!("δm > 0 beyond 2σ at {positive} of {} points, < 0 at {negative}", r.len()),
-                agree: Some(negative == 0 && positive * 2 > r.len()),
+                agree: established(positive, negative, r.len()),
             }
         },
     },
@@ -428,6 +447,7 @@ pub const CLAIMS: &[Claim] = &[
 /// `study claims`: prints the table (Markdown with `markdown`).
 pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
+    db::require_study(&conn, db_path, study)?;
     if markdown {
         println!("| Fig. | the paper says | we find | agree | query |");
         println!("|---|---|---|---|---|");
@@ -466,4 +486,51 @@ pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn claim(start: &str) -> &'static Claim {
+        CLAIMS.iter().find(|c| c.paper.starts_with(start)).unwrap()
+    }
+
+    /// Rows of (mass ratio, δ, error, Z_B − Z_A), smallest δ first, as the query gives them.
+    fn rows(points: &[[f64; 4]]) -> Vec<Row> {
+        points
+            .iter()
+            .map(|p| p.iter().map(|&x| Some(x)).collect())
+            .collect()
+    }
+
+    #[test]
+    fn a_sign_needs_most_points_and_no_contradiction() {
+        assert_eq!(established(0, 0, 3), None);
+        assert_eq!(established(1, 0, 2), None);
+        assert_eq!(established(2, 0, 3), Some(true));
+        assert_eq!(established(53, 0, 59), Some(true));
+        assert_eq!(established(10, 1, 11), Some(false));
+    }
+
+    #[test]
+    fn where_delta_is_smallest_needs_three_mass_ratios() {
+        let c = claim("δ is smallest");
+        let one = (c.judge)(&rows(&[[1.0, 0.1, 0.01, -5.0]]));
+        assert_eq!(one.agree, None, "{}", one.ours);
+        let two = (c.judge)(&rows(&[[0.37, 0.02, 0.002, 0.0], [1.0, 0.1, 0.01, -5.0]]));
+        assert_eq!(two.agree, None, "{}", two.ours);
+        let three = [
+            [0.37, 0.02, 0.002, 0.0],
+            [0.2, 0.05, 0.002, 1.0],
+            [1.0, 0.1, 0.01, -5.0],
+        ];
+        assert_eq!((c.judge)(&rows(&three)).agree, Some(true));
+        let elsewhere = [
+            [1.0, 0.02, 0.002, 0.0],
+            [0.2, 0.05, 0.002, 1.0],
+            [0.37, 0.1, 0.01, -5.0],
+        ];
+        assert_eq!((c.judge)(&rows(&elsewhere)).agree, Some(false));
+    }
 }
