@@ -394,6 +394,17 @@ impl RunSpec {
         if s.n_total == 0 {
             return Err(err("system.n_total", "must be at least 1"));
         }
+        // Disks, cell slots and event partners hold 32-bit indices, u32::MAX meaning none.
+        if s.n_total >= crate::cells::NONE as usize {
+            return Err(err(
+                "system.n_total",
+                format!(
+                    "{} disks: at most {} (disks are numbered by 32-bit indices)",
+                    s.n_total,
+                    crate::cells::NONE - 1
+                ),
+            ));
+        }
         if s.n_b > s.n_total {
             return Err(err(
                 "system.n_b",
@@ -645,6 +656,7 @@ mod tests {
             ("[system]\nalpha_b = 1.2", "system.alpha_b"),
             ("[system]\nalpha_a = 0.0", "system.alpha_a"),
             ("[system]\nn_b = 700", "system.n_b"),
+            ("[system]\nn_total = 1000000000000", "system.n_total"),
             ("[system]\ndiameter = -1.0", "system.diameter"),
             ("[system]\nheight = 40.0", "system.gravity"),
             (
