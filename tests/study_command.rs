@@ -289,6 +289,38 @@ fn submit_then_status_then_query() {
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny`"));
 }
 
+/// A run the engine stops (here an inelastic collapse on a static floor, caught by the
+/// watchdog within ~10 time units) fails at its first attempt: the same spec would fail the
+/// same way again, where a crashed worker's run is retried (test above).
+#[test]
+fn a_run_whose_spec_fails_is_not_retried() {
+    let d = Dir::new();
+    let file = d.write(
+        "collapse.toml",
+        "[study]\nname = \"collapse\"\nseed = 1\n\
+         [base.system]\nn_total = 60\nn_b = 10\nwidth = 10.0\nalpha_a = 0.5\nalpha_b = 0.5\n\
+         [base.floor]\nwaveform = \"static\"\n[base.collapse]\nmax_event_rate = 1e4\n\
+         [base.run]\nwarmup = 20.0\nduration = 1000.0\n\
+         [grid]\nsystem.alpha_b = [0.5, 0.6]\n",
+    );
+    let db = d.path("c.db");
+    let out = submit(&d, &file, &db);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("(not retried: the spec itself fails)")
+            && stderr.contains("inelastic collapse"),
+        "{stderr}"
+    );
+    assert_eq!(
+        query(
+            &db,
+            "SELECT state, attempts, count(*) FROM runs GROUP BY 1, 2"
+        ),
+        "state,attempts,count(*)\nfailed,1,2\n"
+    );
+}
+
 /// Commands given a database that does not exist (a mistyped --db) say so and create
 /// nothing: no empty database, no figure directory.
 #[test]

@@ -4,8 +4,9 @@
 //! thread owns the database connection and carries out every write as a short IMMEDIATE
 //! transaction, so status and queries from other processes never wait on a sweep. Ctrl-C
 //! or `study cancel` stops the workers and returns their runs to pending; a crashed worker's
-//! run is retried up to `max_attempts`; a killed orchestrator leaves `running` rows whose
-//! owner is dead, which the next submit reclaims.
+//! run is retried up to `max_attempts`, one whose spec fails (a collapse, an invalid spec:
+//! every attempt would) is not; a killed orchestrator leaves `running` rows whose owner is
+//! dead, which the next submit reclaims.
 
 use crate::db::{self, Ending, Provenance, Todo};
 use crate::error::Failure;
@@ -92,7 +93,8 @@ struct Finished {
 
 enum Outcome {
     Done(Box<Results>, Provenance),
-    Failed(String),
+    /// The error, and whether another attempt would fail the same way.
+    Failed(String, bool),
     Stopped,
 }
 
@@ -230,23 +232,30 @@ pub async fn sweep(
                             eprintln!("[{}/{}] done {id} ({wall:.1} s)", overall.position(), total);
                         }
                     }
-                    Outcome::Failed(error) => {
+                    Outcome::Failed(error, deterministic) => {
                         let key = id.clone();
                         let message = error.clone();
-                        let max = opts.max_attempts;
+                        // A failure of the spec itself (a collapse, an invalid spec) would
+                        // repeat on every attempt: it ends the run at once.
+                        let max = if deterministic { attempt } else { opts.max_attempts };
                         writer
                             .call(move |c| db::end_attempt(c, &key, attempt, Ending::Failed { error: &message, max_attempts: max }))
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
-                        if attempt < opts.max_attempts && stopped.is_none() {
+                        if attempt < max && stopped.is_none() {
                             tracing::warn!("run {id} attempt {attempt} failed, retrying: {error}");
                             queue.push_back(retry);
                         } else {
                             failed += 1;
                             overall.inc(1);
-                            let _ = bars.println(format!("failed {id} after {attempt} attempts: {error}"));
+                            let line = if deterministic {
+                                format!("failed {id} (not retried: the spec itself fails): {error}")
+                            } else {
+                                format!("failed {id} after {attempt} attempts: {error}")
+                            };
+                            let _ = bars.println(&line);
                             if !tty && !opts.quiet {
-                                eprintln!("failed {id} after {attempt} attempts: {error}");
+                                eprintln!("{line}");
                             }
                         }
                     }
@@ -303,13 +312,13 @@ async fn run_worker(
         .spawn()
     {
         Ok(c) => c,
-        Err(e) => return Outcome::Failed(format!("cannot start the worker: {e}")),
+        Err(e) => return Outcome::Failed(format!("cannot start the worker: {e}"), false),
     };
     let pid = child.id();
     let line = serde_json::to_string(job).expect("jobs always serialise") + "\n";
     if let Some(mut stdin) = child.stdin.take() {
         if let Err(e) = stdin.write_all(line.as_bytes()).await {
-            return Outcome::Failed(format!("cannot send the job: {e}"));
+            return Outcome::Failed(format!("cannot send the job: {e}"), false);
         }
         drop(stdin);
     }
@@ -321,7 +330,7 @@ async fn run_worker(
     });
     let mut lines = BufReader::new(child.stdout.take().expect("piped")).lines();
     let mut result: Option<(Box<Results>, Provenance)> = None;
-    let mut error: Option<String> = None;
+    let mut error: Option<(String, bool)> = None;
     let mut killed = false;
     loop {
         tokio::select! {
@@ -331,9 +340,9 @@ async fn run_worker(
                         let _ = progress.send(Progress { id: job.run_id.clone(), pid, t, t_end });
                     }
                     Ok(Message::Result { results, provenance }) => result = Some((results, provenance)),
-                    Ok(Message::Error { message }) => error = Some(message),
+                    Ok(Message::Error { message, deterministic }) => error = Some((message, deterministic)),
                     Ok(Message::Started { schema_version, .. }) if schema_version != SCHEMA_VERSION => {
-                        error = Some(format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"));
+                        error = Some((format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"), false));
                     }
                     Ok(_) => {}
                     Err(e) => tracing::warn!("run {}: unreadable worker line ({e}): {l}", job.run_id),
@@ -358,15 +367,16 @@ async fn run_worker(
         (Ok(s), _) => {
             let tail: Vec<&str> = stderr.lines().rev().take(3).collect();
             let tail: Vec<&str> = tail.into_iter().rev().collect();
-            let why = error.unwrap_or_else(|| {
-                if tail.is_empty() {
+            let (why, deterministic) = error.unwrap_or_else(|| {
+                let why = if tail.is_empty() {
                     "no result".to_string()
                 } else {
                     tail.join(" | ")
-                }
+                };
+                (why, false)
             });
-            Outcome::Failed(format!("worker exited with {s}: {why}"))
+            Outcome::Failed(format!("worker exited with {s}: {why}"), deterministic)
         }
-        (Err(e), _) => Outcome::Failed(format!("waiting for the worker: {e}")),
+        (Err(e), _) => Outcome::Failed(format!("waiting for the worker: {e}"), false),
     }
 }

@@ -80,7 +80,48 @@ pub enum Message {
     },
     Error {
         message: String,
+        /// The spec itself fails (invalid, or the engine stopped it: a collapse, a non-finite
+        /// state), so another attempt would fail the same way; false for a crash, a signal
+        /// or an I/O error, and in lines from workers older than the field.
+        #[serde(default)]
+        deterministic: bool,
     },
+}
+
+/// Why a job ended without a result.
+#[derive(Debug)]
+struct JobError {
+    message: String,
+    /// As [`Message::Error`]'s field.
+    deterministic: bool,
+}
+
+impl JobError {
+    /// A failure of the spec itself, which every attempt would repeat.
+    fn of_the_spec(e: impl std::fmt::Display) -> JobError {
+        JobError {
+            message: e.to_string(),
+            deterministic: true,
+        }
+    }
+}
+
+impl From<String> for JobError {
+    fn from(message: String) -> JobError {
+        JobError {
+            message,
+            deterministic: false,
+        }
+    }
+}
+
+impl From<JobError> for Message {
+    fn from(e: JobError) -> Message {
+        Message::Error {
+            message: e.message,
+            deterministic: e.deterministic,
+        }
+    }
 }
 
 /// Writes a checkpoint atomically: gzip of the run's bytes under a temporary name, then
@@ -328,10 +369,9 @@ pub fn main(job_file: Option<&Path>, result_file: Option<&Path>) -> Result<(), F
                 rep.send(&results);
                 Ok(())
             }
-            Err(message) => {
-                rep.send(&Message::Error {
-                    message: message.clone(),
-                });
+            Err(e) => {
+                let message = e.message.clone();
+                rep.send(&Message::from(e));
                 Err(Failure::Runtime(message))
             }
         };
@@ -340,23 +380,23 @@ pub fn main(job_file: Option<&Path>, result_file: Option<&Path>) -> Result<(), F
     let mut rep = Reporter::new(stdout.lock(), Duration::from_secs(30));
     rep.log_only = true;
     let outcome = std::fs::read_to_string(job_file)
-        .map_err(|e| format!("reading the job {}: {e}", job_file.display()))
+        .map_err(|e| JobError::from(format!("reading the job {}: {e}", job_file.display())))
         .and_then(|line| {
             rep.signalled = Some(watch_signals()?);
             run_job(&line, &mut rep)
         });
     let message = match outcome {
         Ok(m) => m,
-        Err(message) if rep.was_signalled() => {
+        Err(e) if rep.was_signalled() => {
             if rep.signal() == Some(StopSignal::Usr1) {
                 requeue_self();
             }
-            return Err(Failure::Interrupted(message));
+            return Err(Failure::Interrupted(e.message));
         }
-        Err(message) => Message::Error { message },
+        Err(e) => Message::from(e),
     };
     let failed = match &message {
-        Message::Error { message } => Some(message.clone()),
+        Message::Error { message, .. } => Some(message.clone()),
         _ => None,
     };
     match result_file {
@@ -393,15 +433,16 @@ fn requeue_self() {
 
 /// Runs a job; the `result` message on success, else the error (an interrupted run has
 /// written its checkpoint).
-fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, String> {
+fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, JobError> {
     let job: Job = serde_json::from_str(line).map_err(|e| format!("bad job: {e}"))?;
     if job.schema_version != SCHEMA_VERSION {
         return Err(format!(
             "job schema_version {} but this worker speaks {SCHEMA_VERSION}",
             job.schema_version
-        ));
+        )
+        .into());
     }
-    job.spec.validate().map_err(|e| e.to_string())?;
+    job.spec.validate().map_err(JobError::of_the_spec)?;
     if let Ok(fault) = std::env::var("STUDY_FAULT_INJECT")
         && let Some(n) = fault.strip_prefix("crash:")
     {
@@ -428,20 +469,21 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, Strin
             }
             Err(e) => {
                 tracing::warn!("ignoring checkpoint {}: {e}", path.display());
-                Run::new(&job.spec).map_err(|e| e.to_string())?
+                Run::new(&job.spec).map_err(JobError::of_the_spec)?
             }
         },
-        _ => Run::new(&job.spec).map_err(|e| e.to_string())?,
+        _ => Run::new(&job.spec).map_err(JobError::of_the_spec)?,
     };
     rep.send(&Message::Started {
         schema_version: SCHEMA_VERSION,
         pid: std::process::id(),
         resumed_from,
     });
-    let results = run.execute(rep).map_err(|e| e.to_string())?;
+    let results = run.execute(rep);
     if rep.broken {
-        return Err("the orchestrator went away".into());
+        return Err("the orchestrator went away".to_string().into());
     }
+    let results = results.map_err(JobError::of_the_spec)?;
     // A final checkpoint lets a finished run be extended later; an interrupted one continues
     // from it.
     if let Some(path) = &job.checkpoint {
@@ -451,7 +493,8 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, Strin
         return Err(format!(
             "stopped by a signal at t = {}; checkpoint written",
             run.simulation().time()
-        ));
+        )
+        .into());
     }
     Ok(Message::Result {
         results: Box::new(results),
@@ -506,5 +549,31 @@ mod tests {
             cpu_s,
         } = provenance;
         assert_eq!((git_commit, build, cpu_s), (None, None, 1.5));
+    }
+
+    /// A spec that fails says so in its error line (so it is not retried); an error line of an
+    /// older worker, without the field, reads as a failure that may be retried.
+    #[test]
+    fn an_error_says_whether_the_spec_itself_fails() {
+        let mut spec = RunSpec::default();
+        spec.system.n_b = spec.system.n_total + 1;
+        let job = Job {
+            schema_version: SCHEMA_VERSION,
+            run_id: "r".into(),
+            attempt: 1,
+            spec,
+            checkpoint: None,
+        };
+        let mut out = Vec::new();
+        let mut rep = Reporter::new(&mut out, Duration::from_secs(1));
+        let e = run_job(&serde_json::to_string(&job).unwrap(), &mut rep).unwrap_err();
+        assert!(e.deterministic && e.message.contains("n_b"), "{e:?}");
+        let e = run_job("not a job", &mut rep).unwrap_err();
+        assert!(!e.deterministic, "{e:?}");
+        let older = r#"{"type":"error","message":"worker crashed"}"#;
+        let Ok(Message::Error { deterministic, .. }) = serde_json::from_str(older) else {
+            panic!("an older error line no longer parses");
+        };
+        assert!(!deterministic);
     }
 }

@@ -167,7 +167,7 @@ pub fn ingest_file(
         },
         other => {
             let why = match other {
-                Ok(Message::Error { message }) => message,
+                Ok(Message::Error { message, .. }) => message,
                 Ok(_) => "the result file holds no result or error message".to_string(),
                 Err(e) => format!("unreadable result file: {e}"),
             };
