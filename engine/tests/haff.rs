@@ -28,16 +28,29 @@ fn free_cooling_follows_haffs_law() {
     let t0 = 2.0 / zeta0;
     let times = [0.25 * t0, 0.5 * t0, t0, 2.0 * t0];
     let mut ratios = vec![Vec::new(); times.len()];
+    let mut cooled = vec![0.0; times.len()];
     for seed in 0..replicas {
         let mut spec = RunSpec::periodic_box(n, eta, alpha);
         spec.run.seed = 100 + seed;
         let mut sim = Simulation::new(&spec).unwrap();
+        let t_initial = sim.energy() / n as f64;
         for (k, &t) in times.iter().enumerate() {
             sim.advance_to(t).unwrap();
             let temperature = sim.energy() / n as f64;
             ratios[k].push(temperature * (1.0 + t / t0).powi(2));
+            cooled[k] += temperature / t_initial / replicas as f64;
         }
     }
+    // The gas has cooled, and kept cooling: Haff's law gives T/T₀ = 1/(1 + t/t₀)² = 0.64,
+    // 0.44, 0.25 and 1/9 = 0.111 at the four times, so T(2t₀) < 0.3 T₀ holds with a wide
+    // margin for Haff (and its 1–2% corrections) and fails for a gas cooling at 40% of
+    // Haff's rate or less (T(2t₀)/T₀ = 1/(1 + 0.8)² = 0.31); a frozen gas (α = 1) stays
+    // at T₀.
+    println!("T/T0 = {cooled:.4?}");
+    assert!(
+        cooled.windows(2).all(|w| w[1] < w[0]) && cooled[times.len() - 1] < 0.3,
+        "T/T0 at t/t0 = 0.25, 0.5, 1, 2: {cooled:?}"
+    );
     for (k, r) in ratios.iter().enumerate() {
         let m = r.iter().sum::<f64>() / r.len() as f64;
         let var = r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (r.len() - 1) as f64;
@@ -48,7 +61,8 @@ fn free_cooling_follows_haffs_law() {
             "t/t0 = {}: {m} ± {err}",
             times[k] / t0
         );
-        // And the gas has cooled: the test is not trivially passed by a frozen system.
+        // And the comparison is sharp: a standard error below 1% of T_Haff. (This does not
+        // show that the gas cooled: a frozen gas has err = 0. The assertion above does.)
         assert!(err < 0.01);
     }
 }

@@ -60,6 +60,40 @@ fn floor_impulse_balances_weight_and_power_balances_dissipation() {
     assert!(s["floor_power"].error < 0.02 * s["floor_power"].value);
 }
 
+/// The reported `floor_impulse` is the floor's impulse per unit time averaged over the
+/// measured window [t_w, t_w + τ] (400 samples of 1 time unit, each its own block, so the
+/// estimate's value is their plain mean): by the vertical momentum balance (pair
+/// collisions conserve momentum, gravity takes M g per unit time) it is exactly
+/// M g + (P_z(t_w + τ) − P_z(t_w))/τ, not only on average. Checked to 1e-12 of M g, rounding
+/// (a mean of 400 sums of ~25 impulses each).
+#[test]
+fn floor_impulse_average_is_the_weight_plus_the_momentum_change_exactly() {
+    /// P_z when the warm-up ends (the first progress call).
+    struct MomentumAtWarmup(Option<f64>);
+    impl engine::Hooks for MomentumAtWarmup {
+        fn progress(&mut self, run: &Run) {
+            self.0.get_or_insert(run.simulation().momentum().1);
+        }
+    }
+    let spec = bed("[run]\nwarmup = 50.0\nduration = 400.0\n[observables]\ncollisions = {}\n");
+    let mut run = Run::new(&spec).unwrap();
+    let mut hooks = MomentumAtWarmup(None);
+    let r = run.execute(&mut hooks).unwrap();
+    let tau = r.run.measured_time;
+    assert_eq!((r.run.samples, tau), (400, 400.0));
+    let weight = 680.0 * spec.system.gravity;
+    let change = (run.simulation().momentum().1 - hooks.0.unwrap()) / tau;
+    let impulse = r.scalars["floor_impulse"].value;
+    println!(
+        "floor impulse {impulse}, M g {weight}, ΔP_z/τ {change:.3e}, residual {:.2e}",
+        impulse - weight - change
+    );
+    assert!(
+        (impulse - weight - change).abs() < 1e-12 * weight,
+        "{impulse} against {weight} + {change}"
+    );
+}
+
 /// With α_A = α_B the labels are arbitrary: no segregation, no micro-segregation.
 #[test]
 fn identical_species_show_no_segregation() {

@@ -428,10 +428,19 @@ mod tests {
         let a = [1.0, 5.0, 9.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let b = [0.0, 0.0, 0.0, 0.0, 3.0, 2.0, 1.0, 0.0, 0.0, 0.0];
         assert_eq!(acc.delta(&means(&acc, &a, &b)), 1.0);
-        // Partial overlap lies strictly between.
+        // Partial overlap lies strictly between, at the value of PHYSICS.md §4's
+        // δ = 1 − ∫n_A n_B dz / √(∫n_A² dz ∫n_B² dz). The densities are the counts times
+        // one factor 1/(bin L_x), and the integrals sums times the bin: both cancel in the
+        // ratio, so δ = 1 − Σab/√(Σa² Σb²) over the bins. Σab = 5·1 + 9·3 = 32,
+        // Σa² = 1 + 25 + 81 = 107, Σb² = 1 + 9 + 9 + 1 = 20, so δ = 1 − 32/√2140
+        // = 1 − 32/46.26013… = 0.30825968 (to 8 places). Every sum is an integer, exact in
+        // floating point, so δ agrees to the rounding of the last three operations.
         let b = [0.0, 1.0, 3.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let d = acc.delta(&means(&acc, &a, &b));
         assert!(d > 0.0 && d < 1.0);
+        let exact = 1.0 - 32.0 / 2140f64.sqrt();
+        assert!((d - exact).abs() < 1e-15, "δ = {d}, exactly {exact}");
+        assert!((exact - 0.30825968).abs() < 5e-9, "{exact}");
     }
 
     #[test]
