@@ -578,6 +578,15 @@ fn ctrl_c_and_cancel_stop_the_sweep_and_leave_runs_pending() {
                 "worker {pid} still running: {stat}"
             );
         }
+        // No half-written checkpoint is left by a worker stopped while writing one.
+        let dir = PathBuf::from(format!("{}.checkpoints", db.display()));
+        let tmp: Vec<_> = std::fs::read_dir(&dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp."))
+            .collect();
+        assert!(tmp.is_empty(), "{how}: {tmp:?}");
     }
 }
 

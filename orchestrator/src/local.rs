@@ -358,6 +358,10 @@ async fn run_worker(
         }
     }
     let status = child.wait().await;
+    // A worker killed while writing a checkpoint (Ctrl-C, cancel) leaves its temporary file.
+    if let (Some(ckpt), Some(pid)) = (&job.checkpoint, pid) {
+        let _ = std::fs::remove_file(crate::worker::checkpoint_tmp(ckpt, pid));
+    }
     let stderr = stderr_task.await.unwrap_or_default();
     if killed {
         return Outcome::Stopped;

@@ -130,7 +130,7 @@ pub fn write_checkpoint(path: &Path, run: &Run) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+    let tmp = checkpoint_tmp(path, std::process::id());
     {
         let file = std::fs::File::create(&tmp)?;
         let mut enc = GzEncoder::new(std::io::BufWriter::new(file), Compression::fast());
@@ -140,6 +140,11 @@ pub fn write_checkpoint(path: &Path, run: &Run) -> std::io::Result<()> {
         w.get_ref().sync_all()?;
     }
     std::fs::rename(&tmp, path)
+}
+
+/// The temporary file that worker `pid` writes the checkpoint `path` to before renaming it.
+pub fn checkpoint_tmp(path: &Path, pid: u32) -> PathBuf {
+    path.with_extension(format!("tmp.{pid}"))
 }
 
 /// Reads a checkpoint written by [`write_checkpoint`] and restores the run with `spec`.
