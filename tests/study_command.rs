@@ -610,6 +610,14 @@ fn a_longer_duration_extends_finished_runs_to_the_results_of_a_longer_run() {
         query(&db, "SELECT DISTINCT measured_time FROM runs"),
         "measured_time\n90\n"
     );
+    // Back to the shorter file: the longer runs are kept, and the submit says so.
+    let out = submit(&d, &short, &db);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("8 unchanged, 8 of them finished with a longer duration than asked, kept"),
+        "{err}"
+    );
+    assert_eq!(results(&db), results(&fresh));
 }
 
 #[test]

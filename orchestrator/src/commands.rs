@@ -85,11 +85,19 @@ fn submit_study(
     let plan = db::record_study(&mut conn, file, study)?;
     if !opts.quiet {
         eprintln!(
-            "study {name}: {} runs ({} new, {} to extend, {} unchanged{}{})",
+            "study {name}: {} runs ({} new, {} to extend, {} unchanged{}{}{})",
             study.runs.len(),
             plan.new.len(),
             plan.extend.len(),
             plan.unchanged,
+            if plan.longer > 0 {
+                format!(
+                    ", {} of them finished with a longer duration than asked, kept",
+                    plan.longer
+                )
+            } else {
+                String::new()
+            },
             if plan.orphaned > 0 {
                 format!(", {} orphaned", plan.orphaned)
             } else {

@@ -229,6 +229,9 @@ pub struct SubmitPlan {
     pub extend: Vec<String>,
     /// Runs already done, already pending or running.
     pub unchanged: usize,
+    /// Of the unchanged, finished runs that measured longer than the file now asks: kept
+    /// as they are (the duration is not part of a run's identity).
+    pub longer: usize,
     /// Runs of this study no longer in its file.
     pub orphaned: usize,
 }
@@ -253,6 +256,7 @@ pub fn plan(conn: &Connection, study: &Study) -> Result<SubmitPlan, rusqlite::Er
                     plan.extend.push(r.id.clone());
                 } else {
                     plan.unchanged += 1;
+                    plan.longer += usize::from(state == "done" && r.spec.run.duration < duration);
                 }
             }
         }
