@@ -90,7 +90,13 @@ impl Study {
             let hint = engine::spec::did_you_mean(&reason)
                 .map(|c| format!(" (did you mean `{c}`?)"))
                 .unwrap_or_default();
-            format!("key `study.{}`: {}{hint}", e.path(), one_line(&reason))
+            let path = e.path().to_string();
+            let key = if path == "." {
+                "study".to_string()
+            } else {
+                format!("study.{path}")
+            };
+            format!("key `{key}`: {}{hint}", one_line(&reason))
         })?;
         if header.name.is_empty()
             || !header
@@ -183,7 +189,14 @@ impl Study {
                 .is_some();
             let spec = RunSpec::from_toml_value(Value::Table(table)).map_err(|e| {
                 // Name the key where the user wrote it.
-                let key = match (own_keys.contains(&e.key), origin.starts_with("cases")) {
+                // The error's key may be a leaf the point set, or a table above one (an
+                // unknown `sytem = { … }` is reported at `sytem`).
+                let own = own_keys.iter().any(|k| {
+                    k == &e.key
+                        || k.strip_prefix(e.key.as_str())
+                            .is_some_and(|rest| rest.starts_with('.'))
+                });
+                let key = match (own, origin.starts_with("cases")) {
                     (true, true) => format!("{origin}.{}", e.key),
                     (true, false) => format!("grid.{}", e.key),
                     (false, _) => format!("base.{}", e.key),
@@ -454,6 +467,11 @@ system.alpha_b = 0.3
                 ("system.alpha_b = 0.3", "system.alpha_b = \"x\""),
                 "cases[0].system.alpha_b",
             ),
+            // A misspelt table in a case is the case's key, not the base's.
+            (
+                ("system.alpha_b = 0.3", "sytem.alpha_b = 0.3"),
+                "key `cases[0].sytem`",
+            ),
         ] {
             let text = FILE.replacen(edit.0, edit.1, 1);
             let e = Study::parse(&text).unwrap_err();
@@ -466,5 +484,7 @@ system.alpha_b = 0.3
                 .contains("base.system.n_b")
         );
         assert!(Study::parse("[base]\n").unwrap_err().contains("study"));
+        let e = Study::parse("[study]\nreplicas = 1\n").unwrap_err();
+        assert!(e.starts_with("key `study`: missing field `name`"), "{e}");
     }
 }
