@@ -402,6 +402,16 @@ fn kill_9_then_resume_gives_the_results_of_an_uninterrupted_sweep() {
         "SELECT state, count(*) FROM runs GROUP BY state ORDER BY state",
     );
     assert!(mid.contains("running") || mid.contains("pending"), "{mid}");
+    // Status tells the runs of the dead sweep apart, and gives no time to the end.
+    let status = study().args(["status", "--db"]).arg(&db).output().unwrap();
+    let text = String::from_utf8(status.stdout).unwrap();
+    assert!(!text.contains("eta"), "{text}");
+    if mid.contains("running") {
+        assert!(
+            text.contains("of the running runs have lost their sweep (was it killed?)"),
+            "{text}"
+        );
+    }
     let out = submit(&d, &file, &db);
     assert!(
         out.status.success(),

@@ -81,7 +81,7 @@ fn submit_study(
         t.prepare()?;
     }
     let mut conn = db::open(db_path)?;
-    let reclaimed = db::reclaim_stale(&mut conn, 120.0).map_err(sql_err(db_path))?;
+    let reclaimed = db::reclaim_stale(&mut conn, db::STALE_S).map_err(sql_err(db_path))?;
     let plan = db::record_study(&mut conn, file, study)?;
     if !opts.quiet {
         eprintln!(
@@ -245,6 +245,8 @@ pub struct StudyStatus {
     pub failures: Vec<FailedRun>,
     /// Finished runs whose results carry regime warnings (`engine::regime`).
     pub warned: i64,
+    /// Runs counted as running whose sweep is gone (`db::abandoned_runs`).
+    pub abandoned: i64,
     /// What `status` collected from Slurm just now, with each array's queue states.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub slurm: Option<slurm::Collected>,
@@ -315,7 +317,11 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         .map(|w| 3600.0 * parallel / w);
     let remaining = (counts.get("pending") + counts.get("running") + counts.get("queued")) as f64
         - running_frac;
-    let eta = mean_wall.map(|w| remaining.max(0.0) * w / parallel);
+    let abandoned = db::abandoned_runs(conn, name)?;
+    // A dead sweep runs nothing: no time to the end.
+    let eta = mean_wall
+        .filter(|_| abandoned < counts.get("running") || counts.get("queued") > 0)
+        .map(|w| remaining.max(0.0) * w / parallel);
     let mut f = conn.prepare_cached(
         "SELECT r.id, r.attempts, r.last_error FROM study_runs s JOIN runs r ON r.id = s.run_id
          WHERE s.study = ?1 AND s.active = 1 AND r.state = 'failed' ORDER BY r.id",
@@ -339,6 +345,7 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         eta_s: eta,
         failures,
         warned,
+        abandoned,
         slurm: None,
     })
 }
@@ -432,6 +439,13 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
             for a in collected.array_lines() {
                 println!("  {a}");
             }
+        }
+        if s.abandoned > 0 {
+            println!(
+                "  {} of the running runs have lost their sweep (was it killed?): `study resume {}` \
+                 continues them from their checkpoints",
+                s.abandoned, s.name
+            );
         }
         if s.warned > 0 {
             println!(

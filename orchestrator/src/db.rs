@@ -390,10 +390,7 @@ pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<us
         let mut out = Vec::new();
         for row in rows {
             let (id, attempts, h, owner, beat) = row?;
-            let dead_owner =
-                h.as_deref() == Some(me.as_str()) && owner.is_some_and(|p| !pid_alive(p));
-            let silent = beat.is_none_or(|b| now() - b > stale_s);
-            if dead_owner || silent {
+            if abandoned(&me, h.as_deref(), owner, beat, stale_s) {
                 out.push((id, attempts));
             }
         }
@@ -413,6 +410,49 @@ pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<us
     }
     tx.commit()?;
     Ok(stale.len())
+}
+
+/// Seconds without a heartbeat after which a local run's sweep counts as gone (submit and
+/// status; `study cancel` takes any silence).
+pub const STALE_S: f64 = 120.0;
+
+/// Whether a local run in state `running` has lost its sweep: its orchestrator was on this
+/// host (`me`) and is dead, or it has sent no heartbeat for `stale_s`.
+fn abandoned(
+    me: &str,
+    host: Option<&str>,
+    owner: Option<i64>,
+    beat: Option<f64>,
+    stale_s: f64,
+) -> bool {
+    let dead_owner = host == Some(me) && owner.is_some_and(|p| !pid_alive(p));
+    dead_owner || beat.is_none_or(|b| now() - b > stale_s)
+}
+
+/// How many of a study's local runs in state `running` have lost their sweep (a killed
+/// `study submit`): they stay `running` until the next submit or resume reclaims them.
+pub fn abandoned_runs(conn: &Connection, study: &str) -> rusqlite::Result<i64> {
+    let me = host();
+    let mut q = conn.prepare_cached(
+        // From the running runs (index runs_state), few, to their studies.
+        "SELECT r.host, r.owner_pid, r.heartbeat FROM runs r
+         WHERE r.state = 'running' AND r.backend = 'local'
+           AND EXISTS (SELECT 1 FROM study_runs s
+                       WHERE s.run_id = r.id AND s.study = ?1 AND s.active = 1)",
+    )?;
+    let rows = q.query_map([study], |r| {
+        Ok((
+            r.get::<_, Option<String>>(0)?,
+            r.get::<_, Option<i64>>(1)?,
+            r.get::<_, Option<f64>>(2)?,
+        ))
+    })?;
+    let mut n = 0;
+    for row in rows {
+        let (h, owner, beat) = row?;
+        n += i64::from(abandoned(&me, h.as_deref(), owner, beat, STALE_S));
+    }
+    Ok(n)
 }
 
 /// Whether a process exists on this machine (Linux `/proc`).
