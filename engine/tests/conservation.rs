@@ -52,16 +52,23 @@ fn periodic_box_conserves_energy_and_momentum() {
     );
 }
 
-/// E(t) − E(0) = energy given by the floor − energy dissipated in collisions, exactly (to
-/// round-off), for the driven inelastic bed: checks the collision rules and the tallies.
-#[test]
-fn driven_bed_energy_budget_closes() {
-    for waveform in ["biparabolic", "sine"] {
+/// The Fig. 1b bed (seed 5) on each floor waveform, with the waveform's name.
+fn fig1b_both_floors() -> [(&'static str, RunSpec); 2] {
+    ["biparabolic", "sine"].map(|waveform| {
         let mut spec = fig1b(5);
         spec.floor = Some(engine::spec::Floor {
             waveform: serde_json::from_value(serde_json::json!(waveform)).unwrap(),
             ..Default::default()
         });
+        (waveform, spec)
+    })
+}
+
+/// E(t) − E(0) = energy given by the floor − energy dissipated in collisions, exactly (to
+/// round-off), for the driven inelastic bed: checks the collision rules and the tallies.
+#[test]
+fn driven_bed_energy_budget_closes() {
+    for (_, spec) in fig1b_both_floors() {
         energy_budget_closes(spec);
     }
 }
@@ -96,12 +103,7 @@ fn energy_budget_closes(spec: RunSpec) {
 /// here (sums of ~10³ impulses and 680 momenta, all of order 1).
 #[test]
 fn driven_bed_vertical_momentum_budget_closes() {
-    for waveform in ["biparabolic", "sine"] {
-        let mut spec = fig1b(5);
-        spec.floor = Some(engine::spec::Floor {
-            waveform: serde_json::from_value(serde_json::json!(waveform)).unwrap(),
-            ..Default::default()
-        });
+    for (waveform, spec) in fig1b_both_floors() {
         let g = spec.system.gravity;
         let mut sim = Simulation::new(&spec).unwrap();
         let mass: f64 = sim.disks().map(|d| sim.mass(d.species)).sum();

@@ -123,32 +123,43 @@ fn identical_species_show_no_segregation() {
     assert!(agree(s["chi_ab"], s["chi_aa"], 3.0));
 }
 
+/// 1024 elastic disks in a periodic box at packing fraction `eta`, sampled every 0.5 over
+/// `duration` after a warm-up of 20, with the observables of `observables` (TOML).
+fn equilibrium_box(eta: f64, duration: f64, observables: &str) -> RunSpec {
+    let mut spec = common::periodic_box(1024, eta, 31);
+    spec.run.warmup = 20.0;
+    spec.run.duration = duration;
+    spec.run.sample_interval = 0.5;
+    spec.observables = common::spec(&format!("[observables]\n{observables}")).observables;
+    spec
+}
+
+/// χ from Liu's equation of state, Z = 1 + 2ηχ, with 0.2% of Z as its error.
+fn chi_from_liu(eta: f64) -> Scalar {
+    Scalar {
+        value: (common::liu(eta) - 1.0) / (2.0 * eta),
+        error: 0.002 * common::liu(eta) / (2.0 * eta),
+        tau_int: None,
+    }
+}
+
 /// Elastic disks in a periodic box: g → 1 far away, χ from the histogram equals χ from
 /// the collision frequency and the equation of state, T stays at its input value.
 #[test]
 fn equilibrium_fluid_pair_correlation() {
     let eta = 0.4;
-    let mut spec = common::periodic_box(1024, eta, 31);
-    spec.run.warmup = 20.0;
-    spec.run.duration = 150.0;
-    spec.run.sample_interval = 0.5;
-    spec.observables = common::spec(
-        "[observables]\npair_correlation = { r_max = 5.0, dr = 0.02 }\ncollisions = {}\n\
-         profiles = { bin = 1.0 }\n",
-    )
-    .observables;
-    let r = run(&spec);
+    let r = run(&equilibrium_box(
+        eta,
+        150.0,
+        "pair_correlation = { r_max = 5.0, dr = 0.02 }\ncollisions = {}\nprofiles = { bin = 1.0 }\n",
+    ));
     let pc = r.pair_correlation.as_ref().unwrap();
     assert_eq!(pc.slabs.len(), 1);
     let g = &pc.slabs[0].g_aa;
     let tail: Vec<f64> = g[g.len() - 50..].iter().map(|x| x.unwrap()).collect();
     let mean_tail = tail.iter().sum::<f64>() / tail.len() as f64;
     let s = &r.scalars;
-    let chi_eos = Scalar {
-        value: (common::liu(eta) - 1.0) / (2.0 * eta),
-        error: 0.002 * common::liu(eta) / (2.0 * eta),
-        tau_int: None,
-    };
+    let chi_eos = chi_from_liu(eta);
     println!(
         "tail {mean_tail}, chi histogram {:?}, collisions {:?}, EoS {:?}, T {:?}",
         s["chi_aa"], s["chi_collisions_aa"], chi_eos, s["temperature_a"]
@@ -170,20 +181,13 @@ fn equilibrium_fluid_pair_correlation() {
 #[test]
 fn contact_value_of_a_dense_fluid() {
     let eta = 0.6;
-    let mut spec = common::periodic_box(1024, eta, 31);
-    spec.run.warmup = 20.0;
-    spec.run.duration = 400.0;
-    spec.run.sample_interval = 0.5;
-    spec.observables = common::spec(
-        "[observables]\npair_correlation = { r_max = 2.0, dr = 0.02 }\ncollisions = {}\n",
-    )
-    .observables;
+    let spec = equilibrium_box(
+        eta,
+        400.0,
+        "pair_correlation = { r_max = 2.0, dr = 0.02 }\ncollisions = {}\n",
+    );
     let s = run(&spec).scalars;
-    let chi_eos = Scalar {
-        value: (common::liu(eta) - 1.0) / (2.0 * eta),
-        error: 0.002 * common::liu(eta) / (2.0 * eta),
-        tau_int: None,
-    };
+    let chi_eos = chi_from_liu(eta);
     println!(
         "chi histogram {:?}, collisions {:?}, EoS {:?}",
         s["chi_aa"], s["chi_collisions_aa"], chi_eos
