@@ -68,6 +68,11 @@ impl Dir {
     }
 }
 
+/// `study ARGS --db DB`, run to its end.
+fn on(db: &Path, args: &[&str]) -> std::process::Output {
+    study().args(args).arg("--db").arg(db).output().unwrap()
+}
+
 fn query(db: &Path, sql: &str) -> String {
     let out = study()
         .args(["query", "--csv", "--db"])
@@ -210,16 +215,8 @@ fn submit_then_status_then_query() {
     let scalars = std::fs::read_to_string(d.path("out/scalars.csv")).unwrap();
     assert!(scalars.lines().count() > 8 * 10);
     // Values bind to ?1, ?2, … (the claims' queries take the study as ?1).
-    let bound = study()
-        .args(["query", "--csv", "--db"])
-        .arg(&db)
-        .args([
-            "SELECT count(*) FROM study_runs WHERE study = ?1 AND active = ?2",
-            "tiny",
-            "1",
-        ])
-        .output()
-        .unwrap();
+    let sql = "SELECT count(*) FROM study_runs WHERE study = ?1 AND active = ?2";
+    let bound = on(&db, &["query", "--csv", sql, "tiny", "1"]);
     assert_eq!(String::from_utf8(bound.stdout).unwrap(), "count(*)\n8\n");
     // The export's seeds are the unsigned numbers a spec takes; the table holds their bits.
     let runs = std::fs::read_to_string(d.path("out/runs.csv")).unwrap();
@@ -237,12 +234,8 @@ fn submit_then_status_then_query() {
     stored.sort_unstable();
     assert_eq!(exported, stored);
     // A cell wider than a format width may be (65 535) is printed whole.
-    let wide = study()
-        .args(["query", "--db"])
-        .arg(&db)
-        .arg("SELECT replace(hex(zeroblob(40000)), '00', 'xy') AS wide")
-        .output()
-        .unwrap();
+    let wide_sql = "SELECT replace(hex(zeroblob(40000)), '00', 'xy') AS wide";
+    let wide = on(&db, &["query", wide_sql]);
     assert!(
         wide.status.success(),
         "{}",
@@ -253,7 +246,7 @@ fn submit_then_status_then_query() {
     let mut child = std::process::Command::new(bin())
         .args(["query", "--db"])
         .arg(&db)
-        .arg("SELECT replace(hex(zeroblob(40000)), '00', 'xy') AS wide")
+        .arg(wide_sql)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -269,22 +262,14 @@ fn submit_then_status_then_query() {
     }
     // The claims of a study that holds none of the paper's points decide nothing; an
     // unknown study is an error.
-    let claims = study()
-        .args(["claims", "tiny", "--db"])
-        .arg(&db)
-        .output()
-        .unwrap();
+    let claims = on(&db, &["claims", "tiny"]);
     assert!(claims.status.success());
     let claims = String::from_utf8(claims.stdout).unwrap();
     assert!(
         !claims.contains("agree: yes") && !claims.contains("agree: no"),
         "{claims}"
     );
-    let unknown = study()
-        .args(["claims", "tinny", "--db"])
-        .arg(&db)
-        .output()
-        .unwrap();
+    let unknown = on(&db, &["claims", "tinny"]);
     assert_eq!(unknown.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny`"));
 }
@@ -403,8 +388,7 @@ fn kill_9_then_resume_gives_the_results_of_an_uninterrupted_sweep() {
     );
     assert!(mid.contains("running") || mid.contains("pending"), "{mid}");
     // Status tells the runs of the dead sweep apart, and gives no time to the end.
-    let status = study().args(["status", "--db"]).arg(&db).output().unwrap();
-    let text = String::from_utf8(status.stdout).unwrap();
+    let text = String::from_utf8(on(&db, &["status"]).stdout).unwrap();
     assert!(!text.contains("eta"), "{text}");
     if mid.contains("running") {
         assert!(
