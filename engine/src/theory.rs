@@ -54,6 +54,36 @@ pub fn liu_compressibility(eta: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The contact-value formulas against values worked out by hand, and against each other:
+    /// Henderson's χ₀ is his equation of state Z_H = (1 + η²/8)/(1 − η)² through
+    /// Z = 1 + 2ηχ₀, and Liu's Z, a refinement of it, shares its first three virial terms:
+    /// they differ by less than η³/5 (relative) in the fluid, η ≤ 0.6 (1.2% there).
+    #[test]
+    fn contact_values_and_the_equation_of_state() {
+        // η = 0.4: χ₀ = (1 − 0.175)/0.36 = 2.2916…; Z_Liu = (1 + 0.02 + 0.0035… − 0.004876…)/0.36.
+        assert!((henderson_chi(0.4) - 0.825 / 0.36).abs() < 1e-14);
+        let liu_04 = (1.0 + 0.02 + 0.064 / 18.0 - 4.0 * 0.0256 / 21.0) / 0.36;
+        assert!((liu_compressibility(0.4) - liu_04).abs() < 1e-14);
+        assert_eq!(henderson_chi(0.0), 1.0);
+        assert_eq!(liu_compressibility(0.0), 1.0);
+        for k in 1..=60 {
+            let eta = k as f64 / 100.0;
+            let z_henderson = (1.0 + eta * eta / 8.0) / (1.0 - eta).powi(2);
+            assert!(
+                (1.0 + 2.0 * eta * henderson_chi(eta) - z_henderson).abs() < 1e-12 * z_henderson
+            );
+            let gap = liu_compressibility(eta) / z_henderson - 1.0;
+            assert!(
+                gap.abs() < eta.powi(3) / 5.0,
+                "η = {eta}: Liu/Henderson − 1 = {gap}"
+            );
+        }
+        // Lutsko's factor: 1 when elastic, (1 + α)/(2α) otherwise.
+        assert_eq!(enskog_factor(1.0), 1.0);
+        assert_eq!(enskog_factor(0.5), 1.5);
+        assert!((enskog_factor(0.2) - 3.0).abs() < 1e-15);
+    }
+
     #[test]
     fn tracer_ratio_matches_the_values_in_physics_md() {
         let g = tracer_temperature_ratio(0.98, 0.84, 1.0, 1.0).unwrap();

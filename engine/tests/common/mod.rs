@@ -1,5 +1,5 @@
 //! Helpers shared by the engine's validation tests.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use engine::RunSpec;
 
@@ -15,13 +15,6 @@ pub fn periodic_box(n: usize, eta: f64, seed: u64) -> RunSpec {
     s
 }
 
-/// Liu's closed-form equation of state for the hard-disk fluid (PHYSICS.md §3):
-/// Z = (1 + η²/8 + η³/18 − 4η⁴/21)/(1 − η)².
-pub fn liu(eta: f64) -> f64 {
-    (1.0 + eta.powi(2) / 8.0 + eta.powi(3) / 18.0 - 4.0 * eta.powi(4) / 21.0) / (1.0 - eta).powi(2)
-}
-
-/// Henderson's contact value for hard disks, χ₀ = (1 − 7η/16)/(1 − η)².
-pub fn henderson_chi(eta: f64) -> f64 {
-    (1.0 - 7.0 * eta / 16.0) / (1.0 - eta).powi(2)
-}
+pub use engine::theory::henderson_chi;
+/// Liu's equation of state (PHYSICS.md §3), pinned to hand-computed values in `theory.rs`.
+pub use engine::theory::liu_compressibility as liu;
