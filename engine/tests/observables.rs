@@ -123,6 +123,30 @@ fn identical_species_show_no_segregation() {
     assert!(agree(s["chi_ab"], s["chi_aa"], 3.0));
 }
 
+/// δm = 0 for identical species (paper eq. 3, `observe/pairs.rs`): 100 of 400 elastic
+/// disks in a periodic box (η = 0.3) labelled B, all alike. The labels are exchangeable, so
+/// the mass around a B disk and around an A disk have the same mean, near field and far
+/// field alike; δm agrees with 0 within 3 of its (block-jackknife) errors, and the error is
+/// small against the mass in the shell to 2.5σ (≈ 0.4·π(2.5² − 1) ≈ 6.6).
+#[test]
+fn identical_species_have_no_excess_mass() {
+    let mut spec = common::periodic_box(400, 0.3, 12);
+    spec.system.n_b = 100;
+    spec.run.warmup = 20.0;
+    spec.run.duration = 400.0;
+    spec.run.sample_interval = 0.5;
+    spec.observables = common::spec("[observables]\nexcess_mass = { r_max = 2.5 }\n").observables;
+    let dm = run(&spec).scalars["excess_mass"];
+    println!("δm = {dm:?}");
+    let zero = Scalar {
+        value: 0.0,
+        error: 0.0,
+        tau_int: None,
+    };
+    assert!(agree(dm, zero, 3.0), "{dm:?}");
+    assert!(dm.error > 0.0 && dm.error < 0.05, "{dm:?}");
+}
+
 /// 1024 elastic disks in a periodic box at packing fraction `eta`, sampled every 0.5 over
 /// `duration` after a warm-up of 20, with the observables of `observables` (TOML).
 fn equilibrium_box(eta: f64, duration: f64, observables: &str) -> RunSpec {

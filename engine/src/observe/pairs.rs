@@ -860,6 +860,82 @@ mod tests {
         }
     }
 
+    /// δm against a direct count over ordered pairs: random frames of 80 A and 40 B disks
+    /// (m_B = 2.5) in a periodic box 12σ × 10σ, each 0.25σ profile bin holding exactly two A
+    /// disks and one B disk in every frame, so that the measured profiles are uniform,
+    /// n_μ = N_μ/𝒜, and the far field is known in closed form: around a μ disk the
+    /// uncorrelated mass density is (Σ_ν m_ν N_ν − m_μ)/𝒜, so the far-field part of
+    /// ρ_B − ρ_A is (m_A − m_B)/𝒜, and over the bins from σ to r_max (rings of area
+    /// 2πr_k Δr, exactly π(r_max² − σ²) in all) δm = ⟨Σ_{b∈B} Σ_{j≠b, r_bj<r_max} m_j⟩/N_B −
+    /// ⟨Σ_{a∈A} Σ_{j≠a, r_aj<r_max} m_j⟩/N_A − (m_A − m_B) π(r_max² − σ²)/𝒜 (paper eq. 3;
+    /// random frames overlap, and pairs closer than σ count in the first bin, as in the
+    /// observable). r_max = 2.5σ inside a histogram to 3σ. Equal to rounding (10⁻¹²).
+    #[test]
+    fn excess_mass_matches_a_direct_count() {
+        let spec = RunSpec::from_toml_str(
+            "[system]\nn_total = 120\nn_b = 40\nmass_b = 2.5\nwidth = 12.0\nheight = 10.0\n\
+             gravity = 0.0\n[observables]\npair_correlation = { r_max = 3.0, dr = 0.05 }\n\
+             excess_mass = { r_max = 2.5 }\n",
+        )
+        .expect("a valid spec");
+        let s = &spec.system;
+        let (sigma, width, height, masses) = (s.diameter, s.width, 10.0, [s.mass_a, s.mass_b]);
+        let (counts, r_max, samples) = ([80.0, 40.0], 2.5, 64);
+        let mut obs = PairObserver::new(&spec).expect("a pair observable");
+        assert_eq!(obs.profile.n_bins, 40);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        let tallies = Tallies::default();
+        // Mass around the disks of each species, summed over samples (exact: sums of 1s and
+        // 2.5s).
+        let mut around = [0.0f64; 2];
+        for sample in 0..samples {
+            // Per profile bin k: two A and one B disk, away from the bin's edges.
+            let disks: Vec<DiskView> = (0..120)
+                .map(|i| DiskView {
+                    x: rng.random::<f64>() * width,
+                    z: 0.25 * ((i / 3) as f64 + 0.01 + 0.98 * rng.random::<f64>()),
+                    vx: 0.0,
+                    vz: 0.0,
+                    species: u8::from(i % 3 == 2),
+                })
+                .collect();
+            for (i, di) in disks.iter().enumerate() {
+                for (j, dj) in disks.iter().enumerate() {
+                    let dx = minimum_image(dj.x - di.x, width);
+                    let dz = minimum_image(dj.z - di.z, height);
+                    if i != j && dx.hypot(dz) < r_max {
+                        around[di.species as usize] += masses[dj.species as usize];
+                    }
+                }
+            }
+            obs.sample(&Frame {
+                t: sample as f64,
+                dt: 1.0,
+                disks: &disks,
+                tallies: &tallies,
+            });
+        }
+        let far = (masses[0] - masses[1]) * std::f64::consts::PI * (r_max * r_max - sigma * sigma)
+            / (width * height);
+        let direct = (around[1] / counts[1] - around[0] / counts[0]) / samples as f64;
+        let want = direct - far;
+        let (h, series) = obs.g.as_ref().expect("the g histograms");
+        let rs = series
+            .resamples(series.default_groups())
+            .expect("resamples");
+        let expected = obs.expected_counts(h, &obs.profile.means(), |_| true);
+        let report = obs
+            .pair_report(h, series, &rs, &expected)
+            .expect("a report");
+        assert_eq!(report.slabs.len(), 1);
+        let got = report.slabs[0].excess_mass.expect("δm").value;
+        println!("δm = {got} against {want} (far field {far})");
+        assert!(
+            (got - want).abs() <= 1e-12 * (direct.abs() + far.abs()),
+            "δm = {got} against the direct count's {want}"
+        );
+    }
+
     /// `Binner::slot` against the definition, for both layouts: in the histogram, the
     /// slot of slab ⌊z_mid/slab⌋ and bin ⌊(r − σ)/Δr⌋ clamped to [0, n_r); outside it
     /// (midpoint below 0 or above the top slab, r ≥ r_max, NaN), a slot of the spare slab,
