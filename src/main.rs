@@ -4,6 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use orchestrator::commands::{self, SubmitOptions};
 use orchestrator::slurm::options::Resources;
 use orchestrator::{Failure, bench, db, single, slurm, worker};
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -38,8 +39,8 @@ enum Command {
         /// The study file (TOML: [study], [base], [grid], [[cases]]).
         file: PathBuf,
         /// Worker processes (default: the number of cores).
-        #[arg(long, short, value_parser = clap::value_parser!(u64).range(1..))]
-        workers: Option<u64>,
+        #[arg(long, short)]
+        workers: Option<NonZeroUsize>,
         /// Where the runs go: worker processes here, or Slurm job arrays (then `study
         /// status` or `study collect` gathers the results).
         #[arg(long, value_enum, default_value = "local")]
@@ -67,8 +68,8 @@ enum Command {
         /// The study's name (its [study] name; `study status` lists them).
         name: String,
         /// Worker processes (default: the number of cores).
-        #[arg(long, short, value_parser = clap::value_parser!(u64).range(1..))]
-        workers: Option<u64>,
+        #[arg(long, short)]
+        workers: Option<NonZeroUsize>,
         /// Where the runs go (as for submit).
         #[arg(long, value_enum, default_value = "local")]
         backend: Backend,
@@ -291,11 +292,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn workers(n: Option<u64>) -> usize {
-    n.map_or_else(
-        || std::thread::available_parallelism().map_or(1, |n| n.get()),
-        |n| n as usize,
-    )
+fn workers(n: Option<NonZeroUsize>) -> usize {
+    n.or_else(|| std::thread::available_parallelism().ok())
+        .map_or(1, NonZeroUsize::get)
 }
 
 /// For the commands that only print (status, query, claims): a closed stdout (`study query

@@ -390,12 +390,15 @@ fn kill_9_then_resume_gives_the_results_of_an_uninterrupted_sweep() {
     // Status tells the runs of the dead sweep apart, and gives no time to the end.
     let text = String::from_utf8(on(&db, &["status"]).stdout).unwrap();
     assert!(!text.contains("eta"), "{text}");
-    if mid.contains("running") {
-        assert!(
-            text.contains("of the running runs have lost their sweep (was it killed?)"),
-            "{text}"
-        );
-    }
+    let running = query(&db, "SELECT count(*) FROM runs WHERE state = 'running'");
+    let running: i64 = running.lines().nth(1).unwrap().parse().unwrap();
+    assert_eq!(
+        text.contains(&format!(
+            "  {running} of the running runs have lost their sweep (was it killed?)"
+        )),
+        running > 0,
+        "{running} running: {text}"
+    );
     let out = submit(&d, &file, &db);
     assert!(
         out.status.success(),

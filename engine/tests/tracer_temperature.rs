@@ -11,11 +11,12 @@
 //! instability sets in: 0.9046 ± 0.0022 over 0.3–1.15 t₀, 0.8969 ± 0.0027 over 1.2–2 t₀
 //! (800 seeds), 0.894 ± 0.004 over 3–4 t₀; at η = 0.02 it stays within 1.3σ of γ to 4 t₀.
 //!
-//! The tolerance is 3 standard errors of the replica mean (160 seeds) plus 0.01 for what the
-//! lowest-order tracer theory leaves out: the O(x_B) terms (the lowest-order partial cooling
-//! rates at x_B = 0.04, B–B and A–B collisions included, move γ by +0.0003), the Sonine
-//! corrections (the host's a₂ = −0.027 at α = 0.9 changes its cooling rate by 3a₂/16 = −0.5%)
-//! and velocity correlations at η = 0.02. Measured with this set-up and 800 seeds: T_B/T_A =
+//! The tolerance is 3 standard errors of the replica mean (160 seeds) plus 0.005, the size of
+//! what the lowest-order tracer theory leaves out: the O(x_B) terms (the lowest-order partial
+//! cooling rates at x_B = 0.04, B–B and A–B collisions included, move γ by +0.0003), the
+//! Sonine corrections (the host's a₂ = −0.027 at α = 0.9 changes its cooling rate by
+//! 3a₂/16 = −0.5%, taken to move γ by as much, 0.0045: an estimate, not solved) and velocity
+//! correlations at η = 0.02 (not estimated). Measured with this set-up and 800 seeds: T_B/T_A =
 //! 0.9049 ± 0.0019 against γ = 0.9073. Wrong restitution wiring is far outside: α_B for the
 //! A–B pairs gives γ = 0.823, α_A for them γ = 1, A and B swapped γ = 1.093.
 
@@ -71,7 +72,7 @@ fn tracer_temperature_ratio_of_a_cooling_mixture() {
     let (m, err) = mean_err(&whole);
     println!("T_B/T_A = {m:.4} ± {err:.4}, tracer theory {gamma:.4}");
     assert!(
-        (m - gamma).abs() < 3.0 * err + 0.01,
+        (m - gamma).abs() < 3.0 * err + 0.005,
         "T_B/T_A = {m} ± {err} against the tracer theory's {gamma}"
     );
     // The comparison is sharp: the error is well below the distance to the wrong wirings.

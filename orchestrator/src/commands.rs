@@ -542,9 +542,9 @@ fn cell(v: ValueRef, null: &str) -> String {
     }
 }
 
-/// `study query "SQL" [--csv]`: read-only SQL.
-/// `study query SQL [VALUE...]`: the values are bound to ?1, ?2, … as text (SQLite compares
-/// them with numbers by the columns' affinity), so the claims' queries run as printed.
+/// `study query "SQL" [VALUE...] [--csv]`: read-only SQL. The values are bound to ?1, ?2, …
+/// as text (SQLite compares them with numbers by the columns' affinity), so the claims'
+/// queries run as printed.
 pub fn query(sql: &str, values: &[String], db_path: &Path, csv_out: bool) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
     let mut stmt = conn
