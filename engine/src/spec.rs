@@ -599,12 +599,21 @@ fn path_error<E: std::fmt::Display>(e: serde_path_to_error::Error<E>) -> SpecErr
 
 /// serde's message about the value at `path` as one line, in the words a spec's reader
 /// uses: "expected a whole number ≥ 0", not "expected usize", and without toml's own
-/// " in `path`" (the caller names the key).
+/// " in `path`" or " in `table`" (the caller names the key).
 pub fn serde_reason(message: &str, path: &str) -> String {
     let message = one_line(message);
-    let message = message
-        .strip_suffix(&format!(" in `{path}`"))
-        .unwrap_or(&message);
+    // toml names the key (" in `system.n_b`"), or for an unknown key its table
+    // (" in `observables`"): either is a leading part of `path`.
+    let message = match message.rsplit_once(" in `") {
+        Some((head, tail))
+            if tail
+                .strip_suffix('`')
+                .is_some_and(|table| path.starts_with(table)) =>
+        {
+            head
+        }
+        _ => &message,
+    };
     plain_types(message)
 }
 
@@ -676,6 +685,13 @@ mod tests {
                 "[system]\nalpha_b = \"half\"",
                 "system.alpha_b",
                 "invalid type: string \"half\", expected a number",
+            ),
+            (
+                "[observables]\nprofilez = true",
+                "observables.profilez",
+                "unknown field `profilez`, expected one of `profiles`, `pair_correlation`, \
+                 `radial_temperature`, `excess_mass`, `snapshot`, `collisions` \
+                 (did you mean `profiles`?)",
             ),
         ] {
             let e = RunSpec::from_toml_str(toml).unwrap_err();
