@@ -168,6 +168,20 @@ fn submit_then_status_then_query() {
         (got - rms_z).abs() <= 1e-12 * rms_z,
         "{got} against {rms_z}"
     );
+    // Split by whether a run warned, every pair is in one of the two rows.
+    let split = query(
+        &db,
+        "SELECT sum(pairs), sum(pairs * rms_z * rms_z) FROM replica_consistency_by_warnings \
+         WHERE study = 'tiny' AND name = 'delta'",
+    );
+    let (pairs, sum_z2) = split.lines().nth(1).unwrap().split_once(',').unwrap();
+    assert_eq!(pairs, "4");
+    let sum_z2: f64 = sum_z2.parse().unwrap();
+    assert!(
+        (sum_z2 - 4.0 * rms_z * rms_z).abs() <= 1e-9 * rms_z * rms_z,
+        "{sum_z2} against {}",
+        4.0 * rms_z * rms_z
+    );
     // Every observable table is filled, and every figure view answers.
     for table in [
         "profiles",

@@ -487,12 +487,19 @@ pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure
     }
     let mut q = conn
         .prepare(
-            "SELECT name, rms_z, pairs FROM replica_consistency WHERE study = ?1 \
-             AND name <> 'density_max_z' ORDER BY rms_z DESC",
+            "SELECT name, warned, rms_z, pairs FROM replica_consistency_by_warnings \
+             WHERE study = ?1 ORDER BY rms_z DESC",
         )
         .map_err(|e| Failure::Runtime(format!("{}: {e}", db_path.display())))?;
-    let rows: Vec<(String, f64, i64)> = q
-        .query_map([study], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+    let rows: Vec<Consistency> = q
+        .query_map([study], |r| {
+            Ok(Consistency {
+                name: r.get(0)?,
+                warned: r.get(1)?,
+                rms_z: r.get(2)?,
+                pairs: r.get(3)?,
+            })
+        })
         .and_then(|r| r.collect())
         .map_err(|e| Failure::Runtime(format!("{}: {e}", db_path.display())))?;
     if let Some(line) = honesty_caveat(study, &rows) {
@@ -501,28 +508,52 @@ pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure
     Ok(())
 }
 
+/// One row of the `replica_consistency_by_warnings` view: a scalar's rms z between replicas,
+/// over the pairs where neither run warned or over those where one did.
+#[derive(Debug, Clone, PartialEq)]
+struct Consistency {
+    name: String,
+    warned: bool,
+    rms_z: f64,
+    pairs: i64,
+}
+
 /// What the verdicts' "2σ" is worth: the scalars whose replicas disagree by more than their
-/// errors allow (rms z of the `replica_consistency` view above [`CAVEAT_RMS_Z`], over at
-/// least [`CAVEAT_PAIRS`] replica pairs: one per point with two replicas), or nothing. The
-/// height of the density maximum is left out (by the query): runs before stop 26 gave it a
-/// jackknife error blind to the layer jumps between replicas (README).
-fn honesty_caveat(study: &str, rows: &[(String, f64, i64)]) -> Option<String> {
-    let loose: Vec<&(String, f64, i64)> = rows
-        .iter()
-        .filter(|(_, z, pairs)| *z > CAVEAT_RMS_Z && *pairs >= CAVEAT_PAIRS)
-        .collect();
-    let worst = loose.iter().map(|r| r.1).fold(0.0f64, f64::max);
-    let loose: Vec<String> = loose
-        .iter()
-        .map(|(name, z, pairs)| format!("{name} {z:.2} ({pairs} replica pairs)"))
-        .collect();
-    (!loose.is_empty()).then(|| {
+/// errors allow (rms z above [`CAVEAT_RMS_Z`] over at least [`CAVEAT_PAIRS`] replica pairs:
+/// one per point with two replicas), named apart for the runs without warnings and for the
+/// points where a run warned (a solid layer, a busy collapse remedy: there the slow dynamics
+/// outlasts a run, README), or nothing.
+fn honesty_caveat(study: &str, rows: &[Consistency]) -> Option<String> {
+    let loose = |warned: bool| -> Vec<&Consistency> {
+        rows.iter()
+            .filter(|r| r.warned == warned && r.rms_z > CAVEAT_RMS_Z && r.pairs >= CAVEAT_PAIRS)
+            .collect()
+    };
+    let list = |rs: &[&Consistency]| -> String {
+        rs.iter()
+            .map(|r| format!("{} {:.2} ({} pairs)", r.name, r.rms_z, r.pairs))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let (quiet, warned) = (loose(false), loose(true));
+    let mut parts = Vec::new();
+    if !quiet.is_empty() {
+        parts.push(format!("In runs without warnings: {}.", list(&quiet)));
+    }
+    if !warned.is_empty() {
+        parts.push(format!(
+            "At the points where a run warned (runs.warnings: a solid layer or a busy collapse \
+             remedy): {}.",
+            list(&warned)
+        ));
+    }
+    (!parts.is_empty()).then(|| {
         format!(
-            "Error bars: the replicas disagree by more than their errors allow, rms z = {}. \
-             A verdict \"beyond 2σ\" on those holds beyond about {:.1} honest σ \
-             (study query \"SELECT * FROM replica_consistency WHERE study = '{study}'\").",
-            loose.join(", "),
-            2.0 / worst
+            "Error bars: where the replicas disagree by more than their errors allow (rms z \
+             between replicas, below), a verdict \"beyond 2σ\" holds beyond 2/rms z honest σ. \
+             {} (study query \"SELECT * FROM replica_consistency_by_warnings WHERE study = \
+             '{study}'\")",
+            parts.join(" ")
         )
     })
 }
@@ -538,31 +569,53 @@ mod tests {
 
     #[test]
     fn the_caveat_names_the_scalars_whose_replicas_disagree() {
-        let rows = |v: &[(&str, f64, i64)]| -> Vec<(String, f64, i64)> {
-            v.iter().map(|(n, z, p)| (n.to_string(), *z, *p)).collect()
+        let rows = |v: &[(&str, bool, f64, i64)]| -> Vec<Consistency> {
+            v.iter()
+                .map(|&(name, warned, rms_z, pairs)| Consistency {
+                    name: name.to_string(),
+                    warned,
+                    rms_z,
+                    pairs,
+                })
+                .collect()
         };
         let line = honesty_caveat(
             "paper",
             &rows(&[
-                ("z_b", 1.58, 69),
-                ("delta", 1.50, 69),
-                ("pressure", 1.33, 9),
-                ("chi_ab", 0.32, 11),
+                ("temperature_b", true, 2.18, 18),
+                ("z_b", true, 1.58, 18),
+                ("density_max_z", false, 1.37, 60),
+                ("pressure", false, 1.33, 9),
+                ("delta", false, 0.79, 51),
+                ("chi_aa", true, 1.98, 6),
             ]),
         )
         .expect("a caveat");
         assert!(
-            line.contains("z_b 1.58 (69 replica pairs), delta 1.50 (69 replica pairs)."),
+            line.contains("In runs without warnings: density_max_z 1.37 (60 pairs). At the"),
             "{line}"
         );
         assert!(
-            !line.contains("pressure") && !line.contains("chi_ab"),
+            line.contains(
+                "collapse remedy): temperature_b 2.18 (18 pairs), z_b 1.58 (18 pairs). ("
+            ),
             "{line}"
         );
-        assert!(line.contains("about 1.3 honest σ"), "{line}");
+        for absent in ["pressure", "delta", "chi_aa"] {
+            assert!(!line.contains(absent), "{absent}: {line}");
+        }
         assert!(line.contains("study = 'paper'"), "{line}");
+        // Only the warned points disagree: the caveat says so and nothing of the others.
+        let warned_only = honesty_caveat("paper", &rows(&[("z_b", true, 1.58, 18)])).unwrap();
+        assert!(
+            !warned_only.contains("without warnings") && warned_only.contains("a run warned"),
+            "{warned_only}"
+        );
         assert_eq!(
-            honesty_caveat("paper", &rows(&[("delta", 1.1, 69), ("z_b", 3.0, 4)])),
+            honesty_caveat(
+                "paper",
+                &rows(&[("delta", false, 1.1, 69), ("z_b", false, 3.0, 4)])
+            ),
             None
         );
         assert_eq!(honesty_caveat("paper", &[]), None);

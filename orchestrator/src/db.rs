@@ -49,7 +49,7 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 7] = [
+pub const MIGRATIONS: [(&str, &str); 8] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -74,6 +74,10 @@ pub const MIGRATIONS: [(&str, &str); 7] = [
     (
         "0007_replica_consistency",
         include_str!("../../migrations/0007_replica_consistency.sql"),
+    ),
+    (
+        "0008_replica_consistency_by_warnings",
+        include_str!("../../migrations/0008_replica_consistency_by_warnings.sql"),
     ),
 ];
 
