@@ -287,7 +287,14 @@ fn set_path(t: &mut Table, path: &str, value: Value) -> Result<(), String> {
     let mut cur = t;
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
-            cur.insert(part.to_string(), value);
+            // A table value (`system = [{ n_b = 10 }, …]`) is merged into the base's table,
+            // as a case is, instead of replacing it and dropping the base's keys.
+            match (cur.get_mut(part), value) {
+                (Some(Value::Table(base)), Value::Table(over)) => merge(base, &over),
+                (_, value) => {
+                    cur.insert(part.to_string(), value);
+                }
+            }
             return Ok(());
         }
         let entry = cur
@@ -471,6 +478,17 @@ system.alpha_b = 0.3
                 .contains("base.system.n_b")
         );
         assert!(Study::parse("[base]\n").unwrap_err().contains("study"));
+        // A grid of tables is merged into the base's table, as a case is.
+        let s = Study::parse(
+            "[study]\nname = \"x\"\n[base.system]\nn_total = 100\nwidth = 20.0\n\
+             [grid]\nsystem = [{ n_b = 10 }, { n_b = 20 }]\n",
+        )
+        .unwrap();
+        assert!(
+            s.runs
+                .iter()
+                .all(|r| r.spec.system.n_total == 100 && r.spec.system.width == 20.0)
+        );
         let e = Study::parse("[study]\nreplicas = 1\n").unwrap_err();
         assert!(e.starts_with("key `study`: missing field `name`"), "{e}");
         let e = Study::parse("[study]\nname = \"x\"\nreplicas = \"two\"\n").unwrap_err();
