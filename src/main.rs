@@ -368,7 +368,16 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         Command::Stress {
             long: Some(collisions),
             ..
-        } => orchestrator::stress::long(collisions as u64, 10_000_000),
+        } => {
+            // `as u64` would turn 0, a negative number or NaN into an empty run that reports
+            // an overlap of -inf.
+            if !(collisions.is_finite() && collisions >= 1.0) {
+                return Err(Failure::Input(format!(
+                    "--long: {collisions} is not a number of pair collisions (give one ≥ 1, e.g. 1e9)"
+                )));
+            }
+            orchestrator::stress::long(collisions as u64, 10_000_000)
+        }
         Command::Claims { study, markdown } => {
             die_quietly_on_closed_stdout();
             orchestrator::claims::claims(db, &study, markdown)
