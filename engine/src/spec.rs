@@ -334,6 +334,64 @@ impl Default for SnapshotSpec {
 pub struct CollisionsSpec {}
 
 impl RunSpec {
+    /// The scalars this run's observables report (the names `run.target_error` may use and
+    /// the `scalars` table holds). A species' scalars need its disks, a pair's χ two disks of
+    /// each kind, δ and δm both species; the pressure and the collision χ a periodic box. A test
+    /// (`observe::tests::every_declared_scalar_is_reported`) checks this list against what
+    /// the observables put into a run's results.
+    pub fn scalar_names(&self) -> Vec<&'static str> {
+        let o = &self.observables;
+        let (n_a, n_b) = (self.system.n_total - self.system.n_b, self.system.n_b);
+        let (with_a, with_b, mixture) = (n_a > 0, n_b > 0, n_a > 0 && n_b > 0);
+        // A like pair needs two disks of the species.
+        let (pairs_aa, pairs_bb) = (n_a > 1, n_b > 1);
+        let periodic = self.system.height.is_some();
+        let mut names = Vec::new();
+        let mut add = |on: bool, some: &[&'static str]| {
+            if on {
+                names.extend_from_slice(some);
+            }
+        };
+        if o.profiles.is_some() {
+            add(with_a, &["z_a", "temperature_a"]);
+            add(with_b, &["z_b", "temperature_b"]);
+            add(mixture, &["z_b_minus_z_a", "delta", "delta_raw"]);
+            add(true, &["density_max_z", "density_max"]);
+        }
+        if o.pair_correlation.is_some() {
+            add(pairs_aa, &["chi_aa"]);
+            add(mixture, &["chi_ab"]);
+            add(pairs_bb, &["chi_bb"]);
+        }
+        add(o.excess_mass.is_some() && mixture, &["excess_mass"]);
+        if o.collisions.is_some() {
+            add(
+                true,
+                &[
+                    "collision_rate_aa",
+                    "dissipation_aa",
+                    "virial_aa",
+                    "collision_rate_ab",
+                    "dissipation_ab",
+                    "virial_ab",
+                    "collision_rate_bb",
+                    "dissipation_bb",
+                    "virial_bb",
+                    "dissipation",
+                    "floor_collision_rate",
+                    "floor_impulse",
+                    "floor_power",
+                    "kinetic_energy",
+                ],
+            );
+            add(periodic, &["compressibility", "pressure"]);
+            add(periodic && pairs_aa, &["chi_collisions_aa"]);
+            add(periodic && mixture, &["chi_collisions_ab"]);
+            add(periodic && pairs_bb, &["chi_collisions_bb"]);
+        }
+        names
+    }
+
     /// One species of N disks with restitution `alpha` in a square periodic box without
     /// gravity at packing fraction `eta`: side L with L² = N π σ²/(4 η) (σ = 1). The
     /// benchmark's, the stress suite's and the validation tests' box.
@@ -488,6 +546,16 @@ impl RunSpec {
         finite_nonneg("run.warmup", r.warmup)?;
         positive("run.duration", r.duration)?;
         positive("run.sample_interval", r.sample_interval)?;
+        if r.duration < r.sample_interval {
+            // The run would measure one sample interval, not the duration asked for.
+            return Err(err(
+                "run.duration",
+                format!(
+                    "{} is shorter than run.sample_interval = {}: nothing would be sampled",
+                    r.duration, r.sample_interval
+                ),
+            ));
+        }
         positive("run.initial_temperature", r.initial_temperature)?;
         positive("run.checkpoint_every", r.checkpoint_every)?;
         positive("run.initial_packing", r.initial_packing)?;
@@ -498,8 +566,13 @@ impl RunSpec {
             ));
         }
         if let Some(targets) = &r.target_error {
+            let measured = self.scalar_names();
             for (name, &t) in targets {
-                positive(&format!("run.target_error.{name}"), t)?;
+                let key = format!("run.target_error.{name}");
+                positive(&key, t)?;
+                if !measured.contains(&name.as_str()) {
+                    return Err(err(&key, not_measured(name, &measured)));
+                }
             }
         }
         let o = &self.observables;
@@ -577,6 +650,22 @@ pub fn toml_error(text: &str, e: &toml::de::Error) -> SpecError {
         key: String::new(),
         reason: format!("malformed TOML{at}: {}", one_line(e.message())),
     }
+}
+
+/// Why a `run.target_error` name cannot be met: the run measures no such scalar.
+fn not_measured(name: &str, measured: &[&str]) -> String {
+    if measured.is_empty() {
+        return "this run measures no scalars: a target needs [observables] profiles, \
+                pair_correlation, excess_mass or collisions"
+            .to_string();
+    }
+    let hint = closest(name, measured)
+        .map(|c| format!(" (did you mean `{c}`?)"))
+        .unwrap_or_default();
+    format!(
+        "`{name}` is not a scalar this run measures{hint}; it measures {}",
+        measured.join(", ")
+    )
 }
 
 fn one_line(s: &str) -> String {
@@ -700,6 +789,43 @@ mod tests {
     }
 
     #[test]
+    fn a_target_error_must_name_a_measured_scalar() {
+        let e = RunSpec::from_toml_str(
+            "[run]\ntarget_error = { delt = 0.002 }\n[observables]\nprofiles = {}\n",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "run.target_error.delt");
+        assert!(
+            e.reason
+                .starts_with("`delt` is not a scalar this run measures (did you mean `delta`?)"),
+            "{}",
+            e.reason
+        );
+        // Measured by an observable the run did not ask for.
+        let e = RunSpec::from_toml_str(
+            "[run]\ntarget_error = { chi_bb = 0.1 }\n[observables]\nprofiles = {}\n",
+        )
+        .unwrap_err();
+        assert!(
+            e.reason.contains("it measures z_a, temperature_a"),
+            "{}",
+            e.reason
+        );
+        let e = RunSpec::from_toml_str("[run]\ntarget_error = { delta = 0.01 }\n").unwrap_err();
+        assert!(
+            e.reason.starts_with("this run measures no scalars"),
+            "{}",
+            e.reason
+        );
+        assert!(
+            RunSpec::from_toml_str(
+                "[run]\ntarget_error = { delta = 0.01 }\n[observables]\nprofiles = {}\n"
+            )
+            .is_ok()
+        );
+    }
+
+    #[test]
     fn a_misspelt_key_finds_the_closest_one() {
         let keys = ["n_total", "n_b", "alpha_a", "alpha_b", "width"];
         assert_eq!(closest("nb", &keys), Some("n_b"));
@@ -756,6 +882,10 @@ mod tests {
                 "floor",
             ),
             ("[run]\nduration = 0.0", "run.duration"),
+            (
+                "[run]\nduration = 2.0\nsample_interval = 10.0",
+                "run.duration",
+            ),
             ("[floor]\nrestitution = 1.5", "floor.restitution"),
         ] {
             let e = RunSpec::from_toml_str(text).unwrap_err();

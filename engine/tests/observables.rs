@@ -304,3 +304,48 @@ fn snapshots_are_taken_at_the_requested_times() {
     assert_eq!(s.species.iter().filter(|&&k| k == 1).count(), 40);
     assert!(s.x.iter().all(|&x| (0.0..50.0).contains(&x)));
 }
+
+/// `RunSpec::scalar_names` (what `run.target_error` may name) is exactly what the observables
+/// report, in a bed and in a periodic box, with and without B disks, and with B disks only.
+#[test]
+fn every_declared_scalar_is_reported() {
+    let every = "[observables]\nprofiles = {}\npair_correlation = { slab = 5.0, r_max = 2.0 }\n\
+                 excess_mass = { r_max = 2.0 }\nradial_temperature = { slab = 5.0, r_max = 2.0 }\n\
+                 collisions = {}\n";
+    let run_part = "[run]\nwarmup = 20.0\nduration = 64.0\n";
+    for (what, system) in [
+        (
+            "bed with B",
+            "[system]\nn_total = 120\nn_b = 30\nwidth = 12.0\nalpha_b = 0.7\n",
+        ),
+        (
+            "bed without B",
+            "[system]\nn_total = 120\nn_b = 0\nwidth = 12.0\n",
+        ),
+        (
+            "bed of B only",
+            "[system]\nn_total = 120\nn_b = 120\nwidth = 12.0\n",
+        ),
+        (
+            "periodic box with B",
+            "[system]\nn_total = 120\nn_b = 30\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
+        ),
+        (
+            "periodic box without B",
+            "[system]\nn_total = 120\nn_b = 0\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
+        ),
+        (
+            "periodic box of B only",
+            "[system]\nn_total = 120\nn_b = 120\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
+        ),
+    ] {
+        let spec = RunSpec::from_toml_str(&format!("{system}{run_part}{every}"))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        let r = run(&spec);
+        let mut reported: Vec<&str> = r.scalars.keys().map(String::as_str).collect();
+        let mut declared = spec.scalar_names();
+        reported.sort_unstable();
+        declared.sort_unstable();
+        assert_eq!(reported, declared, "{what}");
+    }
+}

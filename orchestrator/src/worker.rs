@@ -514,7 +514,7 @@ mod tests {
     /// A finished tiny run's results.
     fn results() -> Results {
         let spec = RunSpec::from_toml_str(
-            "[system]\nn_total = 20\nn_b = 5\n[run]\nwarmup = 0.0\nduration = 0.5\n",
+            "[system]\nn_total = 20\nn_b = 5\n[run]\nwarmup = 0.0\nduration = 1.0\n",
         )
         .unwrap();
         Run::new(&spec)
