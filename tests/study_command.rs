@@ -538,6 +538,15 @@ fn a_crashing_worker_is_retried_and_a_hopeless_one_fails_with_its_error() {
         query(&db2, "SELECT state, count(*) FROM runs GROUP BY 1"),
         "state,count(*)\ndone,8\n"
     );
+    // The retry reset the count, not the history: each run keeps its three failed attempts
+    // and then its successful fourth, one row each.
+    assert_eq!(
+        query(
+            &db2,
+            "SELECT attempt, outcome, count(*) FROM attempts GROUP BY 1, 2 ORDER BY 1"
+        ),
+        "attempt,outcome,count(*)\n1,failed,8\n2,failed,8\n3,failed,8\n4,done,8\n"
+    );
 }
 
 /// Starts a long sweep in the background and waits until two runs are running (the caller

@@ -381,39 +381,38 @@ fn insert_run(tx: &rusqlite::Transaction, r: &PlannedRun) -> rusqlite::Result<()
 pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<usize> {
     let me = host();
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
-    let stale: Vec<(String, i64)> = {
+    let stale: Vec<String> = {
         let mut q = tx.prepare(
-            "SELECT id, attempts, host, owner_pid, heartbeat FROM runs
+            "SELECT id, host, owner_pid, heartbeat FROM runs
              WHERE state = 'running' AND backend = 'local'",
         )?;
         let rows = q.query_map([], |r| {
             Ok((
                 r.get::<_, String>(0)?,
-                r.get::<_, i64>(1)?,
-                r.get::<_, Option<String>>(2)?,
-                r.get::<_, Option<i64>>(3)?,
-                r.get::<_, Option<f64>>(4)?,
+                r.get::<_, Option<String>>(1)?,
+                r.get::<_, Option<i64>>(2)?,
+                r.get::<_, Option<f64>>(3)?,
             ))
         })?;
         let mut out = Vec::new();
         for row in rows {
-            let (id, attempts, h, owner, beat) = row?;
+            let (id, h, owner, beat) = row?;
             if abandoned(&me, h.as_deref(), owner, beat, stale_s) {
-                out.push((id, attempts));
+                out.push(id);
             }
         }
         out
     };
-    for (id, attempt) in &stale {
+    for id in &stale {
         tx.execute(
             "UPDATE runs SET state = 'pending', pid = NULL, owner_pid = NULL WHERE id = ?1",
             [id],
         )?;
         tx.execute(
-            "UPDATE attempts SET ended = ?3, outcome = 'reclaimed',
+            "UPDATE attempts SET ended = ?2, outcome = 'reclaimed',
                  error = 'the orchestrator or worker disappeared'
-             WHERE run_id = ?1 AND attempt = ?2 AND ended IS NULL",
-            params![id, attempt, now()],
+             WHERE run_id = ?1 AND ended IS NULL",
+            params![id, now()],
         )?;
     }
     tx.commit()?;
@@ -513,6 +512,11 @@ pub fn pending(conn: &Connection, study: &str) -> rusqlite::Result<Vec<Todo>> {
     rows.collect()
 }
 
+/// The number of a run's next row in `attempts` (SQL, the run's id as ?1).
+const NEXT_ROW: &str = "(SELECT coalesce(max(attempt), 0) + 1 FROM attempts WHERE run_id = ?1)";
+/// A run's latest row in `attempts`, the live attempt's (SQL, the run's id as ?1).
+const LATEST_ROW: &str = "(SELECT max(attempt) FROM attempts WHERE run_id = ?1)";
+
 /// Marks a pending run as running on this host; false if someone else took it.
 pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Result<Option<i64>> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -529,9 +533,14 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
     let attempt: i64 = tx.query_row("SELECT attempts FROM runs WHERE id = ?1", [id], |r| {
         r.get(0)
     })?;
+    // The attempts table keeps every attempt, one row each, numbered in order: an interrupted
+    // one (not counted in runs.attempts) and those before a `study retry` (which resets the
+    // count) keep their rows.
     tx.execute(
-        "INSERT OR REPLACE INTO attempts (run_id, attempt, host, started) VALUES (?1, ?2, ?3, ?4)",
-        params![id, attempt, host(), t],
+        &format!(
+            "INSERT INTO attempts (run_id, attempt, host, started) VALUES (?1, {NEXT_ROW}, ?2, ?3)"
+        ),
+        params![id, host(), t],
     )?;
     tx.commit()?;
     Ok(Some(attempt))
@@ -545,8 +554,7 @@ pub fn heartbeat(conn: &Connection, id: &str, pid: Option<u32>, t: f64) -> rusql
         params![id, now(), pid, t],
     )?;
     conn.execute(
-        "UPDATE attempts SET pid = coalesce(?2, pid)
-         WHERE run_id = ?1 AND attempt = (SELECT attempts FROM runs WHERE id = ?1)",
+        &format!("UPDATE attempts SET pid = coalesce(?2, pid) WHERE run_id = ?1 AND attempt = {LATEST_ROW}"),
         params![id, pid],
     )?;
     Ok(())
@@ -585,8 +593,11 @@ pub fn end_attempt(
                 [id],
             )?;
             tx.execute(
-                "UPDATE attempts SET ended = ?3, outcome = 'interrupted' WHERE run_id = ?1 AND attempt = ?2",
-                params![id, attempt, now()],
+                &format!(
+                    "UPDATE attempts SET ended = ?2, outcome = 'interrupted' \
+                     WHERE run_id = ?1 AND attempt = {LATEST_ROW}"
+                ),
+                params![id, now()],
             )?;
         }
         Ending::Failed {
@@ -604,9 +615,11 @@ pub fn end_attempt(
                 params![id, state, error],
             )?;
             tx.execute(
-                "UPDATE attempts SET ended = ?3, outcome = 'failed', error = ?4
-                 WHERE run_id = ?1 AND attempt = ?2",
-                params![id, attempt, now(), error],
+                &format!(
+                    "UPDATE attempts SET ended = ?2, outcome = 'failed', error = ?3 \
+                     WHERE run_id = ?1 AND attempt = {LATEST_ROW}"
+                ),
+                params![id, now(), error],
             )?;
         }
     }
@@ -645,21 +658,22 @@ impl Provenance {
 pub fn finish(
     conn: &mut Connection,
     id: &str,
-    attempt: i64,
     results: &Results,
     prov: &Provenance,
 ) -> rusqlite::Result<()> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
-    finish_in(&tx, id, attempt, results, prov)?;
+    let row: i64 = tx.query_row(&format!("SELECT {LATEST_ROW}"), [id], |r| r.get(0))?;
+    finish_in(&tx, id, row, results, prov)?;
     tx.commit()
 }
 
 /// [`finish`] inside the caller's transaction (the Slurm backend checks, in the same
-/// transaction, that the run is not done already).
+/// transaction, that the run is not done already); `attempt_row` is the attempt's row in
+/// `attempts`.
 pub fn finish_in(
     tx: &rusqlite::Transaction,
     id: &str,
-    attempt: i64,
+    attempt_row: i64,
     results: &Results,
     prov: &Provenance,
 ) -> rusqlite::Result<()> {
@@ -693,7 +707,7 @@ pub fn finish_in(
     )?;
     tx.execute(
         "UPDATE attempts SET ended = ?3, outcome = 'done' WHERE run_id = ?1 AND attempt = ?2",
-        params![id, attempt, now()],
+        params![id, attempt_row, now()],
     )?;
     crate::ingest::store(tx, id, results)
 }

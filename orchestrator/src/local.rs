@@ -222,7 +222,7 @@ pub async fn sweep(
                         let key = id.clone();
                         writer
                             .call(move |c| {
-                                db::finish(c, &key, attempt, &results, &prov)
+                                db::finish(c, &key, &results, &prov)
                             })
                             .await
                             .map_err(|e| Failure::Runtime(format!("storing {id}: {e}")))?;
