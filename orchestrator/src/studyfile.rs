@@ -257,6 +257,13 @@ fn flatten_grid(
                     "key `grid.{path}`: empty grid (give at least one value)"
                 ));
             }
+            Value::Array(_) if OUTSIDE_IDENTITY.contains(&path.as_str()) => {
+                return Err(format!(
+                    "key `grid.{path}`: {path} is not part of a run's identity (a point is \
+                     the same whichever value it takes), so it cannot be a grid axis; for \
+                     independent runs of one point use [study] replicas"
+                ));
+            }
             Value::Array(values) => out.push((path, values.clone())),
             _ => return Err(format!("key `grid.{path}`: must be a list of values")),
         }
@@ -319,18 +326,25 @@ fn merge(base: &mut Table, over: &Table) {
     }
 }
 
+/// The run-spec keys left out of a point's identity ([`point_json`]).
+const OUTSIDE_IDENTITY: [&str; 5] = [
+    "run.seed",
+    "run.duration",
+    "run.target_error",
+    "run.checkpoint_every",
+    "collapse.max_event_rate",
+];
+
 /// The canonical JSON of a point: the resolved spec without seed, duration, target error
-/// and checkpoint interval (and the collapse watchdog's limit), keys sorted.
+/// and checkpoint interval (and the collapse watchdog's limit, a safety guard, not physics),
+/// keys sorted: the keys of [`OUTSIDE_IDENTITY`].
 pub fn point_json(spec: &RunSpec) -> String {
     let mut v = serde_json::to_value(spec.resolved()).expect("a spec always serialises");
-    if let Some(run) = v.get_mut("run").and_then(|r| r.as_object_mut()) {
-        for k in ["seed", "duration", "target_error", "checkpoint_every"] {
-            run.remove(k);
+    for key in OUTSIDE_IDENTITY {
+        let (table, field) = key.split_once('.').expect("table.field");
+        if let Some(t) = v.get_mut(table).and_then(|t| t.as_object_mut()) {
+            t.remove(field);
         }
-    }
-    // The watchdog's limit is a safety guard, not physics.
-    if let Some(c) = v.get_mut("collapse").and_then(|c| c.as_object_mut()) {
-        c.remove("max_event_rate");
     }
     serde_json::to_string(&v).expect("a value always serialises")
 }
@@ -478,6 +492,13 @@ system.alpha_b = 0.3
                 .contains("base.system.n_b")
         );
         assert!(Study::parse("[base]\n").unwrap_err().contains("study"));
+        // A key outside a run's identity is no grid axis.
+        let e = Study::parse("[study]\nname = \"x\"\n[grid]\nrun.seed = [1, 2]\n").unwrap_err();
+        assert!(
+            e.starts_with("key `grid.run.seed`: run.seed is not part of a run's identity")
+                && e.contains("replicas"),
+            "{e}"
+        );
         // A grid of tables is merged into the base's table, as a case is.
         let s = Study::parse(
             "[study]\nname = \"x\"\n[base.system]\nn_total = 100\nwidth = 20.0\n\
