@@ -149,6 +149,32 @@ fn every_figure_is_drawn_from_reduced_studies() {
         "{}",
         String::from_utf8_lossy(&fit.stdout)
     );
+    // An archived copy, read-only, gives every figure again, Fig. 7 from the stored fit.
+    let archived = dir.path().join("archived.db");
+    rusqlite::Connection::open(&db)
+        .unwrap()
+        .execute("VACUUM INTO ?1", [archived.to_str().unwrap()])
+        .unwrap();
+    let mut perm = std::fs::metadata(&archived).unwrap().permissions();
+    perm.set_readonly(true);
+    std::fs::set_permissions(&archived, perm).unwrap();
+    let again = dir.path().join("figures-again");
+    let out = study()
+        .args(["plot", "all", "--study", "reduced", "--out"])
+        .arg(&again)
+        .arg("--db")
+        .arg(&archived)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !stderr.contains("skipped"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read(again.join("fig7.svg")).unwrap(),
+        std::fs::read(figures.join("fig7.svg")).unwrap()
+    );
     // Fig. 1b: the more inelastic disks sit lower (their profile peaks below A's).
     let peaks = study()
         .args(["query", "--csv", "--db"])

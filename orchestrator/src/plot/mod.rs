@@ -98,6 +98,26 @@ pub fn targets(conn: &Connection, what: &str, study: Option<&str>) -> Result<Vec
     )))
 }
 
+/// Fig. 7's fits as stored in a read-only database, or why there are none.
+fn stored_fits(conn: &rusqlite::Connection, study: &str) -> Result<(), String> {
+    let n: i64 = conn
+        .query_row(
+            "SELECT count(*) FROM elastic_fits WHERE study = ?1",
+            [study],
+            |r| r.get(0),
+        )
+        .map_err(|e| e.to_string())?;
+    if n > 0 {
+        Ok(())
+    } else {
+        Err(
+            "the database is read-only and holds no elastic fit for this study \
+             (plot Fig. 7 once on a writable copy)"
+                .to_string(),
+        )
+    }
+}
+
 /// `study plot`: writes `figN.png` and `figN.svg` for each target into `out`.
 pub fn plot(
     what: &str,
@@ -106,14 +126,26 @@ pub fn plot(
     study: Option<&str>,
 ) -> Result<Written, Failure> {
     chart::register_font()?;
-    let conn = db::open_existing(db_path)?;
+    // An archived (read-only) database gives every figure; Fig. 7 then uses the elastic fits
+    // stored with it instead of fitting again.
+    let read_only = std::fs::metadata(db_path).is_ok_and(|m| m.permissions().readonly());
+    let conn = if read_only {
+        db::open_read_only(db_path)?
+    } else {
+        db::open_existing(db_path)?
+    };
     let targets = targets(&conn, what, study)?;
     std::fs::create_dir_all(out).map_err(|e| Failure::input(out, e))?;
     let mut written = Written::default();
     for t in targets {
         if t.figure == 7 {
             // Fig. 7 needs the elastic reference fit, stored for the view.
-            if let Err(e) = elastic::fit_and_store(&conn, &t.study) {
+            let fitted = if read_only {
+                stored_fits(&conn, &t.study)
+            } else {
+                elastic::fit_and_store(&conn, &t.study)
+            };
+            if let Err(e) = fitted {
                 written.skipped.push((7, e));
                 continue;
             }
