@@ -282,7 +282,9 @@ pub struct FailedRun {
     pub error: Option<String>,
 }
 
-/// The status of one study (one indexed aggregate query, plus the failed runs).
+/// The status of one study (one indexed aggregate query, plus the failed runs). Progress
+/// counts a running run, and a pending one that got somewhere (interrupted, resumed from its
+/// checkpoint; or finished and extended to a longer duration), by its simulated time.
 pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStatus> {
     // A run held by Slurm whose task has not started yet counts as `queued`.
     let mut q = conn.prepare_cached(
@@ -294,6 +296,7 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
                      THEN 'queued' ELSE r.state END AS st,
                 count(*), avg(r.wall_s),
                 sum(CASE WHEN r.state = 'running'
+                              OR (r.state = 'pending' AND r.simulated_time > 0)
                     THEN min(1.0, coalesce(r.simulated_time, 0) /
                          (json_extract(r.spec, '$.run.warmup') + r.duration)) ELSE 0 END),
                 sum(r.warnings > 0)
