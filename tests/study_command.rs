@@ -680,7 +680,17 @@ fn runs_dropped_from_the_file_are_orphaned_not_deleted() {
             .success()
     );
     let fewer = tiny(30.0).replace("system.n_b = [5, 10]", "system.n_b = [5]");
-    assert!(submit(&d, &d.write("b.toml", &fewer), &db).status.success());
+    let out = submit(&d, &d.write("b.toml", &fewer), &db);
+    assert!(out.status.success());
+    // Another file under the same name: said, in case it was a copy left unrenamed.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning: study tiny was last submitted from") && err.contains("a.toml"),
+        "{err}"
+    );
+    // Edited in place (here: b.toml again, the same text) is not.
+    let again = submit(&d, &d.path("b.toml"), &db);
+    assert!(!String::from_utf8_lossy(&again.stderr).contains("warning"));
     let text = String::from_utf8(
         study()
             .args(["status", "--db"])

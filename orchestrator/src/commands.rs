@@ -84,6 +84,14 @@ fn submit_study(
     let mut conn = db::open(db_path)?;
     let reclaimed = db::reclaim_stale(&mut conn, db::STALE_S).map_err(sql_err(db_path))?;
     let plan = db::record_study(&mut conn, file, study)?;
+    if let Some(other) = &plan.other_file {
+        eprintln!(
+            "warning: study {name} was last submitted from {other}, with other text; it is now \
+             {}'s (two files with the same [study] name share one study: its runs not in this \
+             file are orphaned, and `study resume {name}` runs this file)",
+            file.display()
+        );
+    }
     if !opts.quiet {
         eprintln!(
             "study {name}: {} runs ({} new, {} to extend, {} unchanged{}{}{})",

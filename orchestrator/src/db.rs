@@ -242,6 +242,9 @@ pub struct SubmitPlan {
     pub longer: usize,
     /// Runs of this study no longer in its file.
     pub orphaned: usize,
+    /// The file the study was last submitted from, when this submit's is another file with
+    /// other text: the same `[study] name` in two files, most likely by mistake.
+    pub other_file: Option<String>,
 }
 
 /// Which of a study's runs are new or need extending (read only).
@@ -281,6 +284,26 @@ pub fn plan(conn: &Connection, study: &Study) -> Result<SubmitPlan, rusqlite::Er
     Ok(plan)
 }
 
+/// The file a study was last submitted from, if it is not `file` (compared as given and
+/// resolved) and held other text than `study`'s.
+fn other_file(conn: &Connection, file: &Path, study: &Study) -> rusqlite::Result<Option<String>> {
+    let last: Option<(String, String)> = conn
+        .query_row(
+            "SELECT file_path, file_text FROM studies WHERE name = ?1",
+            [&study.header.name],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .optional()?;
+    let Some((last_path, last_text)) = last else {
+        return Ok(None);
+    };
+    let same_file = Path::new(&last_path) == file
+        || std::fs::canonicalize(&last_path)
+            .ok()
+            .is_some_and(|p| std::fs::canonicalize(file).ok() == Some(p));
+    Ok((!same_file && last_text != study.text).then_some(last_path))
+}
+
 /// Records a study and its runs: new runs are pending, finished runs that need more time go
 /// back to pending (they continue from their checkpoint), runs no longer in the file are
 /// marked inactive (orphaned), never deleted. One transaction.
@@ -290,7 +313,8 @@ pub fn record_study(
     study: &Study,
 ) -> Result<SubmitPlan, Failure> {
     let err = |e: rusqlite::Error| db_error(path, e);
-    let plan = plan(conn, study).map_err(err)?;
+    let mut plan = plan(conn, study).map_err(err)?;
+    plan.other_file = other_file(conn, path, study).map_err(err)?;
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)
         .map_err(err)?;
