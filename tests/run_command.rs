@@ -71,6 +71,10 @@ fn bad_input_is_one_line_naming_the_key_with_status_2() {
         ("[run]\nduration = 0.0\n", "run.duration"),
         ("[sytem]\nn_b = 3\n", "sytem"),
         ("[system\nn_b = 3\n", "malformed TOML"),
+        (
+            "[study]\nname = \"x\"\n[base.system]\nn_b = 3\n",
+            "a study file: run it with `study submit`",
+        ),
     ] {
         let f = spec_file(text);
         let out = study().arg("run").arg(f.path()).output().unwrap();

@@ -424,7 +424,16 @@ impl RunSpec {
     /// Parses a JSON run spec (the worker protocol sends specs as JSON).
     pub fn from_json_str(text: &str) -> Result<RunSpec, SpecError> {
         let mut de = serde_json::Deserializer::from_str(text);
-        let spec: RunSpec = serde_path_to_error::deserialize(&mut de).map_err(path_error)?;
+        let spec: RunSpec = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            use serde_json::error::Category;
+            match e.inner().classify() {
+                Category::Syntax | Category::Eof => SpecError {
+                    key: String::new(),
+                    reason: format!("malformed JSON: {}", e.inner()),
+                },
+                _ => path_error(e),
+            }
+        })?;
         spec.validate()?;
         Ok(spec)
     }
@@ -706,8 +715,20 @@ pub fn serde_reason(message: &str, path: &str) -> String {
     plain_types(message)
 }
 
-/// serde's "expected usize" (or u64, f64, bool, ...) at the end of `message`, in plain words.
+/// serde's "expected usize" (or u64, f64, bool, ...) at the end of `message` (before
+/// serde_json's " at line L column C"), in plain words.
 fn plain_types(message: &str) -> String {
+    if let Some((head, at)) = message.rsplit_once(" at line ")
+        && at.split_once(" column ").is_some_and(|(l, c)| {
+            l.chars().all(|d| d.is_ascii_digit()) && c.chars().all(|d| d.is_ascii_digit())
+        })
+    {
+        return format!("{} at line {at}", plain_type_words(head));
+    }
+    plain_type_words(message)
+}
+
+fn plain_type_words(message: &str) -> String {
     const PLAIN: [(&str, &str); 8] = [
         ("expected usize", "expected a whole number ≥ 0"),
         ("expected u64", "expected a whole number ≥ 0"),
@@ -786,6 +807,23 @@ mod tests {
             let e = RunSpec::from_toml_str(toml).unwrap_err();
             assert_eq!((e.key.as_str(), e.reason.as_str()), (key, reason), "{toml}");
         }
+    }
+
+    #[test]
+    fn json_errors_are_in_the_same_plain_words() {
+        let e = RunSpec::from_json_str("{\"system\": {\"n_b\": \"x\"}}").unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.reason.as_str()),
+            (
+                "system.n_b",
+                "invalid type: string \"x\", expected a whole number ≥ 0 at line 1 column 22"
+            )
+        );
+        let e = RunSpec::from_json_str("{\"system\": {\"n_b\": 1,}}").unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.reason.as_str()),
+            ("", "malformed JSON: trailing comma at line 1 column 22")
+        );
     }
 
     #[test]

@@ -671,7 +671,7 @@ const EXPORT_TABLES: [&str; 7] = [
 pub fn export(name: &str, db_path: &Path, dir: &Path) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
     db::require_study(&conn, db_path, name)?;
-    std::fs::create_dir_all(dir).map_err(|e| Failure::input(dir, e))?;
+    crate::error::create_output_dir(dir)?;
     for table in EXPORT_TABLES {
         let (key, cols) = if table == "runs" {
             (

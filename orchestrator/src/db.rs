@@ -114,6 +114,14 @@ pub fn open(path: &Path) -> Result<Connection, Failure> {
     {
         return Err(Failure::input(path, "the database is read-only"));
     }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        return Err(Failure::input(
+            path,
+            format!("no directory {} to create the database in", dir.display()),
+        ));
+    }
     let conn = Connection::open(path).map_err(|e| Failure::input(path, e))?;
     conn.busy_timeout(std::time::Duration::from_millis(BUSY_TIMEOUT_MS))
         .map_err(|e| db_error(path, e))?;

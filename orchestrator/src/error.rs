@@ -28,6 +28,18 @@ impl Failure {
     }
 }
 
+/// Creates the output directory `dir` (and its parents) for figures or CSV files; a file of
+/// that name is bad input, said in words.
+pub fn create_output_dir(dir: &std::path::Path) -> Result<(), Failure> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Failure::input(
+            dir,
+            "is a file, not a directory (give a directory to write into)",
+        ));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Failure::input(dir, e))
+}
+
 impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

@@ -15,7 +15,19 @@ pub fn read_spec(path: &Path) -> Result<RunSpec, Failure> {
     } else {
         RunSpec::from_toml_str(&text)
     };
-    spec.map_err(|e| Failure::input(path, e))
+    spec.map_err(|e| {
+        // A study file's sections are not a run spec's.
+        let study_file = ["study", "base", "grid", "cases", "slurm"].contains(&e.key.as_str())
+            && e.reason.starts_with("unknown field");
+        if study_file {
+            Failure::input(
+                path,
+                format!("{e} (a study file: run it with `study submit`)"),
+            )
+        } else {
+            Failure::input(path, e)
+        }
+    })
 }
 
 /// A progress bar over simulated time on stderr, drawn only on a terminal.

@@ -135,7 +135,7 @@ pub fn plot(
         db::open_existing(db_path)?
     };
     let targets = targets(&conn, what, study)?;
-    std::fs::create_dir_all(out).map_err(|e| Failure::input(out, e))?;
+    crate::error::create_output_dir(out)?;
     let mut written = Written::default();
     for t in targets {
         if t.figure == 7 {
