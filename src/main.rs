@@ -39,7 +39,7 @@ enum Command {
         /// The study file (TOML: [study], [base], [grid], [[cases]]).
         file: PathBuf,
         /// Worker processes (default: the number of cores).
-        #[arg(long, short)]
+        #[arg(long, short, value_parser = parse_workers)]
         workers: Option<NonZeroUsize>,
         /// Where the runs go: worker processes here, or Slurm job arrays (then `study
         /// status` or `study collect` gathers the results).
@@ -69,11 +69,14 @@ enum Command {
         /// The study's name (its [study] name; `study status` lists them).
         name: String,
         /// Worker processes (default: the number of cores).
-        #[arg(long, short)]
+        #[arg(long, short, value_parser = parse_workers)]
         workers: Option<NonZeroUsize>,
         /// Where the runs go (as for submit).
         #[arg(long, value_enum, default_value = "local")]
         backend: Backend,
+        /// List what resuming would run, with an estimated cost (as for submit).
+        #[arg(long)]
+        dry_run: bool,
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
@@ -293,6 +296,14 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--workers N`: a whole number ≥ 1, said in words when it is not.
+fn parse_workers(s: &str) -> Result<NonZeroUsize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number of worker processes"))?;
+    NonZeroUsize::new(n).ok_or_else(|| "at least 1 worker is needed".to_string())
+}
+
 fn workers(n: Option<NonZeroUsize>) -> usize {
     n.or_else(|| std::thread::available_parallelism().ok())
         .map_or(1, NonZeroUsize::get)
@@ -338,6 +349,7 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
             name,
             workers: n,
             backend,
+            dry_run,
             quiet,
             slurm,
         } => commands::resume(
@@ -345,7 +357,7 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
             db,
             &SubmitOptions {
                 workers: workers(n),
-                dry_run: false,
+                dry_run,
                 quiet,
                 backend: backend.into(),
                 slurm: slurm.resources(),

@@ -186,7 +186,6 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
             ..Default::default()
         }
     };
-    println!("{:<18} {:<22} {:>8} origin", "run", "seed", "replica");
     let mut work = Vec::new();
     for r in &study.runs {
         let tag = if plan.new.contains(&r.id) {
@@ -196,6 +195,9 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
         } else {
             continue;
         };
+        if work.is_empty() {
+            println!("{:<18} {:<22} {:>8} origin", "run", "seed", "replica");
+        }
         println!(
             "{:<18} {:<22} {:>8} {} ({tag})",
             r.id, r.seed, r.replica, r.origin
