@@ -136,9 +136,9 @@ enum Command {
     /// The paper's claims against our numbers: statement, our value ± error, agree or not, and
     /// the SQL that gives it.
     Claims {
-        /// The study whose runs decide.
-        #[arg(default_value = "paper")]
-        study: String,
+        /// The study whose runs decide (default: `paper`, or `smoke`, the README's first
+        /// command's reduced paper, when the database has no `paper`).
+        study: Option<String>,
         /// A Markdown table (as in the README).
         #[arg(long)]
         markdown: bool,
@@ -392,7 +392,7 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         }
         Command::Claims { study, markdown } => {
             die_quietly_on_closed_stdout();
-            orchestrator::claims::claims(db, &study, markdown)
+            orchestrator::claims::claims(db, study.as_deref(), markdown)
         }
         Command::Plot { what, out, study } => {
             let written = orchestrator::plot::plot(&what, db, &out, study.as_deref())?;

@@ -316,6 +316,31 @@ fn submit_then_status_then_query() {
     let unknown = on(&db, &["claims", "tinny"]);
     assert_eq!(unknown.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny`"));
+    // Without a name: `paper`, which this database lacks.
+    let default = on(&db, &["claims"]);
+    assert_eq!(default.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&default.stderr).contains("no study named `paper`"));
+}
+
+/// `study claims` without a name falls back to `smoke`, the README's first command's study,
+/// when the database has no `paper` (as `study plot` does).
+#[test]
+fn claims_fall_back_to_the_smoke_study() {
+    let d = Dir::new();
+    let db = d.path("s.db");
+    let smoke = tiny(20.0).replace("name = \"tiny\"", "name = \"smoke\"");
+    assert!(
+        submit(&d, &d.write("smoke.toml", &smoke), &db)
+            .status
+            .success()
+    );
+    let out = on(&db, &["claims"]);
+    assert!(out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("judged on `smoke`"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// A run the engine stops (here an inelastic collapse on a static floor, caught by the

@@ -445,8 +445,13 @@ pub const CLAIMS: &[Claim] = &[
 ];
 
 /// `study claims`: prints the table (Markdown with `markdown`).
-pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure> {
+pub fn claims(db_path: &Path, study: Option<&str>, markdown: bool) -> Result<(), Failure> {
     let conn = db::open_read_only(db_path)?;
+    let study = match study {
+        Some(s) => s.to_string(),
+        None => default_study(&conn),
+    };
+    let study = study.as_str();
     db::require_study(&conn, db_path, study)?;
     if markdown {
         println!("| Fig. | the paper says | we find | agree | query |");
@@ -506,6 +511,21 @@ pub fn claims(db_path: &Path, study: &str, markdown: bool) -> Result<(), Failure
         println!("\n{line}");
     }
     Ok(())
+}
+
+/// `paper`, or `smoke` (the README's first command's reduced paper) when the database has
+/// no `paper` but a `smoke`; said on stderr.
+fn default_study(conn: &rusqlite::Connection) -> String {
+    let has = |name: &str| {
+        conn.query_row("SELECT 1 FROM studies WHERE name = ?1", [name], |_| Ok(()))
+            .is_ok()
+    };
+    if !has("paper") && has("smoke") {
+        eprintln!("no study `paper` in the database: the claims are judged on `smoke`");
+        "smoke".to_string()
+    } else {
+        "paper".to_string()
+    }
 }
 
 /// One row of the `replica_consistency_by_warnings` view: a scalar's rms z between replicas,
