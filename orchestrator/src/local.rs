@@ -229,7 +229,7 @@ pub async fn sweep(
                         done += 1;
                         overall.inc(1);
                         if !tty && !opts.quiet {
-                            eprintln!("[{}/{}] done {id} ({wall:.1} s)", overall.position(), total);
+                            eprintln!("[{}/{}] done {id} ({wall:.1} s of wall time in all)", overall.position(), total);
                         }
                     }
                     Outcome::Failed(error, deterministic) => {
