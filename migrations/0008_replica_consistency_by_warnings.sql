@@ -18,13 +18,3 @@ JOIN scalars s1 ON s1.run_id = d1.run_id
 JOIN scalars s2 ON s2.run_id = d2.run_id AND s2.name = s1.name
 WHERE s1.error > 0 AND s2.error > 0
 GROUP BY d1.study, s1.name, warned;
-
--- replica_consistency, the same columns as in 0007, now the sum of the two groups: one
--- definition of z between replicas.
-DROP VIEW replica_consistency;
-CREATE VIEW replica_consistency AS
-SELECT study, name, sum(pairs) AS pairs,
-       sqrt(sum(pairs * rms_z * rms_z) / sum(pairs)) AS rms_z,
-       max(max_z) AS max_z
-FROM replica_consistency_by_warnings
-GROUP BY study, name;

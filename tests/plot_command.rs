@@ -149,12 +149,21 @@ fn every_figure_is_drawn_from_reduced_studies() {
         "{}",
         String::from_utf8_lossy(&fit.stdout)
     );
-    // An archived copy, read-only, gives every figure again, Fig. 7 from the stored fit.
+    // An archived copy, read-only and of an older schema (the version one lower), gives
+    // every figure again, Fig. 7 from the stored fit, without being upgraded.
     let archived = dir.path().join("archived.db");
     rusqlite::Connection::open(&db)
         .unwrap()
         .execute("VACUUM INTO ?1", [archived.to_str().unwrap()])
         .unwrap();
+    let archive = rusqlite::Connection::open(&archived).unwrap();
+    let version: i64 = archive
+        .query_row("PRAGMA user_version", [], |r| r.get(0))
+        .unwrap();
+    archive
+        .execute_batch(&format!("PRAGMA user_version = {}", version - 1))
+        .unwrap();
+    drop(archive);
     let mut perm = std::fs::metadata(&archived).unwrap().permissions();
     perm.set_readonly(true);
     std::fs::set_permissions(&archived, perm).unwrap();
@@ -171,6 +180,7 @@ fn every_figure_is_drawn_from_reduced_studies() {
         out.status.success() && !stderr.contains("skipped"),
         "{stderr}"
     );
+    assert!(stderr.contains("read without upgrading"), "{stderr}");
     assert_eq!(
         std::fs::read(again.join("fig7.svg")).unwrap(),
         std::fs::read(figures.join("fig7.svg")).unwrap()

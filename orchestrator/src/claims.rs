@@ -490,12 +490,14 @@ pub fn claims(db_path: &Path, study: Option<&str>, markdown: bool) -> Result<(),
             );
         }
     }
-    let mut q = conn
-        .prepare(
-            "SELECT name, warned, rms_z, pairs FROM replica_consistency_by_warnings \
-             WHERE study = ?1 ORDER BY rms_z DESC",
-        )
-        .map_err(|e| Failure::Runtime(format!("{}: {e}", db_path.display())))?;
+    // A read-only archive from before migration 0008 has no such view: no caveat then.
+    let Ok(mut q) = conn.prepare(
+        "SELECT name, warned, rms_z, pairs FROM replica_consistency_by_warnings \
+         WHERE study = ?1 ORDER BY rms_z DESC, name",
+    ) else {
+        eprintln!("(no replica_consistency_by_warnings in this database: no caveat on the errors)");
+        return Ok(());
+    };
     let rows: Vec<Consistency> = q
         .query_map([study], |r| {
             Ok(Consistency {

@@ -49,7 +49,7 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 8] = [
+pub const MIGRATIONS: [(&str, &str); 9] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -79,6 +79,10 @@ pub const MIGRATIONS: [(&str, &str); 8] = [
         "0008_replica_consistency_by_warnings",
         include_str!("../../migrations/0008_replica_consistency_by_warnings.sql"),
     ),
+    (
+        "0009_replica_consistency_sum",
+        include_str!("../../migrations/0009_replica_consistency_sum.sql"),
+    ),
 ];
 
 /// How long a writer waits for a lock before giving up.
@@ -107,11 +111,14 @@ fn db_error(path: &Path, e: impl std::fmt::Display) -> Failure {
     Failure::Runtime(format!("{}: {e}", path.display()))
 }
 
+/// Whether the database file exists and its mode forbids writing (an archive).
+pub fn is_read_only(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| m.permissions().readonly())
+}
+
 /// Opens (creating if needed) the database for writing, upgrading its schema.
 pub fn open(path: &Path) -> Result<Connection, Failure> {
-    if let Ok(meta) = std::fs::metadata(path)
-        && meta.permissions().readonly()
-    {
+    if is_read_only(path) {
         return Err(Failure::input(path, "the database is read-only"));
     }
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
@@ -174,10 +181,25 @@ pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
         return Err(newer(path, version));
     }
     if (version as usize) < MIGRATIONS.len() {
-        // An older schema: upgrade it once (a short write), then read.
-        drop(conn);
-        drop(open(path)?);
-        return open_read_only(path);
+        if !is_read_only(path) {
+            // An older schema: upgrade it once (a short write), then read.
+            drop(conn);
+            drop(open(path)?);
+            return open_read_only(path);
+        }
+        // An archive that cannot be written: read it as it is. The figure views are from
+        // the first migrations; what came later is missing, and said.
+        let missing: Vec<&str> = MIGRATIONS[version as usize..]
+            .iter()
+            .map(|(name, _)| *name)
+            .collect();
+        eprintln!(
+            "note: {} is read-only and has schema version {version} (this study writes {}): \
+             read without upgrading, so what migrations {} add is missing",
+            path.display(),
+            MIGRATIONS.len(),
+            missing.join(", ")
+        );
     }
     conn.pragma_update(None, "query_only", "ON")
         .map_err(|e| db_error(path, e))?;

@@ -128,7 +128,7 @@ pub fn plot(
     chart::register_font()?;
     // An archived (read-only) database gives every figure; Fig. 7 then uses the elastic fits
     // stored with it instead of fitting again.
-    let read_only = std::fs::metadata(db_path).is_ok_and(|m| m.permissions().readonly());
+    let read_only = db::is_read_only(db_path);
     let conn = if read_only {
         db::open_read_only(db_path)?
     } else {
