@@ -582,10 +582,16 @@ fn start_long_sweep(d: &Dir, db: &Path) -> std::process::Child {
         "long.toml",
         &tiny(1.0e6).replace("name = \"tiny\"", "name = \"long\""),
     );
+    start_sweep(&["submit", file.to_str().unwrap()], db)
+}
+
+/// Starts `study ARGS -w 2 -q --db DB` in the background and waits until two runs are running.
+#[allow(clippy::zombie_processes)]
+fn start_sweep(args: &[&str], db: &Path) -> std::process::Child {
     let child = std::process::Command::new(bin())
-        .args(["submit", "-w", "2", "-q", "--db"])
+        .args(args)
+        .args(["-w", "2", "-q", "--db"])
         .arg(db)
-        .arg(file)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -644,6 +650,22 @@ fn ctrl_c_and_cancel_stop_the_sweep_and_leave_runs_pending() {
             query(&db, "SELECT outcome, count(*) FROM attempts GROUP BY 1"),
             "outcome,count(*)\ninterrupted,2\n"
         );
+        if how == "sigint" {
+            // Resumed and interrupted again: the second attempts are new rows, the first kept.
+            let mut again = start_sweep(&["resume", "long"], &db);
+            std::process::Command::new("kill")
+                .args(["-INT", &again.id().to_string()])
+                .status()
+                .unwrap();
+            assert_eq!(again.wait().unwrap().code(), Some(130));
+            assert_eq!(
+                query(
+                    &db,
+                    "SELECT attempt, outcome, count(*) FROM attempts GROUP BY 1, 2 ORDER BY 1"
+                ),
+                "attempt,outcome,count(*)\n1,interrupted,2\n2,interrupted,2\n"
+            );
+        }
         // The workers are gone.
         for pid in pids.lines().skip(1) {
             std::thread::sleep(Duration::from_millis(200));

@@ -568,11 +568,17 @@ pub fn pending(conn: &Connection, study: &str) -> rusqlite::Result<Vec<Todo>> {
 
 /// The number of a run's next row in `attempts` (SQL, the run's id as ?1).
 const NEXT_ROW: &str = "(SELECT coalesce(max(attempt), 0) + 1 FROM attempts WHERE run_id = ?1)";
-/// A run's latest row in `attempts`, the live attempt's (SQL, the run's id as ?1).
-const LATEST_ROW: &str = "(SELECT max(attempt) FROM attempts WHERE run_id = ?1)";
 
-/// Marks a pending run as running on this host; false if someone else took it.
-pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Result<Option<i64>> {
+/// A run claimed by this orchestrator: its attempt count (what `max_attempts` bounds) and its
+/// row in `attempts`, which every later update of the attempt names.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Claim {
+    pub attempt: i64,
+    pub row: i64,
+}
+
+/// Marks a pending run as running on this host; `None` if someone else took it.
+pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Result<Option<Claim>> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     let t = now();
     let changed = tx.execute(
@@ -590,26 +596,34 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
     // The attempts table keeps every attempt, one row each, numbered in order: an interrupted
     // one (not counted in runs.attempts) and those before a `study retry` (which resets the
     // count) keep their rows.
-    tx.execute(
+    let row: i64 = tx.query_row(
         &format!(
-            "INSERT INTO attempts (run_id, attempt, host, started) VALUES (?1, {NEXT_ROW}, ?2, ?3)"
+            "INSERT INTO attempts (run_id, attempt, host, started) VALUES (?1, {NEXT_ROW}, ?2, ?3)
+             RETURNING attempt"
         ),
         params![id, host(), t],
+        |r| r.get(0),
     )?;
     tx.commit()?;
-    Ok(Some(attempt))
+    Ok(Some(Claim { attempt, row }))
 }
 
 /// Progress of a running run: heartbeat, worker pid, simulated time.
-pub fn heartbeat(conn: &Connection, id: &str, pid: Option<u32>, t: f64) -> rusqlite::Result<()> {
+pub fn heartbeat(
+    conn: &Connection,
+    claim: (&str, i64),
+    pid: Option<u32>,
+    t: f64,
+) -> rusqlite::Result<()> {
+    let (id, row) = claim;
     conn.execute(
         "UPDATE runs SET heartbeat = ?2, pid = coalesce(?3, pid), simulated_time = ?4
          WHERE id = ?1 AND state = 'running'",
         params![id, now(), pid, t],
     )?;
     conn.execute(
-        &format!("UPDATE attempts SET pid = coalesce(?2, pid) WHERE run_id = ?1 AND attempt = {LATEST_ROW}"),
-        params![id, pid],
+        "UPDATE attempts SET pid = coalesce(?3, pid) WHERE run_id = ?1 AND attempt = ?2",
+        params![id, row, pid],
     )?;
     Ok(())
 }
@@ -635,9 +649,10 @@ pub enum Ending<'a> {
 pub fn end_attempt(
     conn: &mut Connection,
     id: &str,
-    attempt: i64,
+    claim: Claim,
     ending: Ending,
 ) -> rusqlite::Result<()> {
+    let Claim { attempt, row } = claim;
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     match ending {
         Ending::Interrupted => {
@@ -647,11 +662,9 @@ pub fn end_attempt(
                 [id],
             )?;
             tx.execute(
-                &format!(
-                    "UPDATE attempts SET ended = ?2, outcome = 'interrupted' \
-                     WHERE run_id = ?1 AND attempt = {LATEST_ROW}"
-                ),
-                params![id, now()],
+                "UPDATE attempts SET ended = ?3, outcome = 'interrupted'
+                 WHERE run_id = ?1 AND attempt = ?2",
+                params![id, row, now()],
             )?;
         }
         Ending::Failed {
@@ -669,11 +682,9 @@ pub fn end_attempt(
                 params![id, state, error],
             )?;
             tx.execute(
-                &format!(
-                    "UPDATE attempts SET ended = ?2, outcome = 'failed', error = ?3 \
-                     WHERE run_id = ?1 AND attempt = {LATEST_ROW}"
-                ),
-                params![id, now(), error],
+                "UPDATE attempts SET ended = ?3, outcome = 'failed', error = ?4
+                 WHERE run_id = ?1 AND attempt = ?2",
+                params![id, row, now(), error],
             )?;
         }
     }
@@ -712,12 +723,12 @@ impl Provenance {
 pub fn finish(
     conn: &mut Connection,
     id: &str,
+    claim: Claim,
     results: &Results,
     prov: &Provenance,
 ) -> rusqlite::Result<()> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
-    let row: i64 = tx.query_row(&format!("SELECT {LATEST_ROW}"), [id], |r| r.get(0))?;
-    finish_in(&tx, id, row, results, prov)?;
+    finish_in(&tx, id, claim.row, results, prov)?;
     tx.commit()
 }
 

@@ -87,7 +87,7 @@ pub fn checkpoint_path(db_path: &Path, id: &str) -> PathBuf {
 /// What a worker task reports when its process ends.
 struct Finished {
     id: String,
-    attempt: i64,
+    claim: db::Claim,
     outcome: Outcome,
 }
 
@@ -145,6 +145,8 @@ pub async fn sweep(
     let mut tasks = tokio::task::JoinSet::new();
     let mut worker_bars: HashMap<String, ProgressBar> = HashMap::new();
     let mut last_beat: HashMap<String, Instant> = HashMap::new();
+    // The attempts row of each run this sweep is running, for its heartbeats.
+    let mut claims: HashMap<String, i64> = HashMap::new();
     let (mut done, mut failed) = (0usize, 0usize);
     let mut stopped: Option<&'static str> = None;
     let mut cancel_poll = tokio::time::interval(Duration::from_millis(500));
@@ -158,7 +160,7 @@ pub async fn sweep(
         while stopped.is_none() && tasks.len() < opts.workers.max(1) {
             let Some(run) = queue.pop_front() else { break };
             let id = run.id.clone();
-            let attempt = match writer.call(move |c| db::claim(c, &id, owner)).await {
+            let claim = match writer.call(move |c| db::claim(c, &id, owner)).await {
                 Ok(Some(a)) => a,
                 Ok(None) => continue,
                 Err(e) => return Err(Failure::Runtime(format!("claiming {}: {e}", run.id))),
@@ -172,22 +174,23 @@ pub async fn sweep(
             let job = Job {
                 schema_version: SCHEMA_VERSION,
                 run_id: run.id.clone(),
-                attempt,
+                attempt: claim.attempt,
                 checkpoint: Some(checkpoint_path(db_path, &run.id)),
                 spec: run.spec.clone(),
             };
             let progress = progress_tx.clone();
             let stop = stop_rx.clone();
             let exe = exe.clone();
+            claims.insert(run.id.clone(), claim.row);
             let retry = Todo {
-                attempts: attempt,
+                attempts: claim.attempt,
                 ..run
             };
             tasks.spawn(async move {
                 let outcome = run_worker(&exe, &job, progress, stop).await;
                 let fin = Finished {
                     id: job.run_id,
-                    attempt,
+                    claim,
                     outcome,
                 };
                 (fin, retry)
@@ -205,8 +208,10 @@ pub async fn sweep(
                 let due = last_beat.get(&p.id).is_none_or(|t| t.elapsed() > Duration::from_secs(2));
                 if due {
                     last_beat.insert(p.id.clone(), Instant::now());
-                    let (id, pid, t) = (p.id.clone(), p.pid, p.t);
-                    let _ = writer.call(move |c| db::heartbeat(c, &id, pid, t)).await;
+                    if let Some(&row) = claims.get(&p.id) {
+                        let (id, pid, t) = (p.id.clone(), p.pid, p.t);
+                        let _ = writer.call(move |c| db::heartbeat(c, (&id, row), pid, t)).await;
+                    }
                 }
             }
             Some(joined) = tasks.join_next() => {
@@ -215,14 +220,16 @@ pub async fn sweep(
                     bar.finish_and_clear();
                     bars.remove(&bar);
                 }
-                let Finished { id, attempt, outcome } = fin;
+                let Finished { id, claim, outcome } = fin;
+                claims.remove(&id);
+                let attempt = claim.attempt;
                 match outcome {
                     Outcome::Done(results, prov) => {
                         let wall = results.run.wall_time_s;
                         let key = id.clone();
                         writer
                             .call(move |c| {
-                                db::finish(c, &key, &results, &prov)
+                                db::finish(c, &key, claim, &results, &prov)
                             })
                             .await
                             .map_err(|e| Failure::Runtime(format!("storing {id}: {e}")))?;
@@ -239,7 +246,7 @@ pub async fn sweep(
                         // repeat on every attempt: it ends the run at once.
                         let max = if deterministic { attempt } else { opts.max_attempts };
                         writer
-                            .call(move |c| db::end_attempt(c, &key, attempt, Ending::Failed { error: &message, max_attempts: max }))
+                            .call(move |c| db::end_attempt(c, &key, claim, Ending::Failed { error: &message, max_attempts: max }))
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                         if attempt < max && stopped.is_none() {
@@ -262,7 +269,7 @@ pub async fn sweep(
                     Outcome::Stopped => {
                         let key = id.clone();
                         writer
-                            .call(move |c| db::end_attempt(c, &key, attempt, Ending::Interrupted))
+                            .call(move |c| db::end_attempt(c, &key, claim, Ending::Interrupted))
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                     }
