@@ -45,7 +45,8 @@ enum Command {
         /// status` or `study collect` gathers the results).
         #[arg(long, value_enum, default_value = "local")]
         backend: Backend,
-        /// List the runs that would be added, with their ids, seeds and an estimated cost:
+        /// List the runs it would run (new, to extend, still pending from an interrupted
+        /// sweep), with their ids, seeds and an estimated cost:
         /// a range of CPU and wall time from a short probe of each point (a few seconds);
         /// with --backend slurm: print the batch scripts instead of submitting them.
         #[arg(long)]

@@ -651,6 +651,13 @@ fn ctrl_c_and_cancel_stop_the_sweep_and_leave_runs_pending() {
             "outcome,count(*)\ninterrupted,2\n"
         );
         if how == "sigint" {
+            // What a resume would run: the pending runs, listed as such.
+            let dry = on(&db, &["resume", "long", "--dry-run"]);
+            let dry = String::from_utf8_lossy(&dry.stdout);
+            assert!(
+                dry.contains("8 runs to run (0 new, 0 to extend, 8 pending)"),
+                "{dry}"
+            );
             // Resumed and interrupted again: the second attempts are new rows, the first kept.
             let mut again = start_sweep(&["resume", "long"], &db);
             std::process::Command::new("kill")

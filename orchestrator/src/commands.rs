@@ -8,7 +8,7 @@ use crate::local;
 use crate::slurm;
 use crate::studyfile::Study;
 use rusqlite::types::ValueRef;
-use rusqlite::{Connection, params};
+use rusqlite::{Connection, OptionalExtension, params};
 use serde::Serialize;
 use std::path::Path;
 
@@ -166,6 +166,9 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
     // The plan, and the measured time each finished run to extend already has (a run stopped
     // by its target error has less than the duration it was asked for).
     let mut done = std::collections::BTreeMap::new();
+    // Recorded runs still pending (an interrupted sweep's): a submit or resume runs them
+    // too, each from its checkpoint (its measured time so far, from its last heartbeat).
+    let mut pending = std::collections::BTreeSet::new();
     let plan = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
         let plan = db::plan(&conn, study).map_err(sql_err(db_path))?;
@@ -178,6 +181,20 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
                 )
                 .map_err(sql_err(db_path))?;
             done.insert(id.clone(), d);
+        }
+        for r in &study.runs {
+            let row: Option<f64> = conn
+                .query_row(
+                    "SELECT coalesce(simulated_time, 0) FROM runs WHERE id = ?1 AND state = 'pending'",
+                    [&r.id],
+                    |x| x.get(0),
+                )
+                .optional()
+                .map_err(sql_err(db_path))?;
+            if let Some(t) = row {
+                pending.insert(r.id.clone());
+                done.insert(r.id.clone(), (t - r.spec.run.warmup).max(0.0));
+            }
         }
         plan
     } else {
@@ -192,6 +209,8 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
             "new"
         } else if plan.extend.contains(&r.id) {
             "extend"
+        } else if pending.contains(&r.id) {
+            "pending"
         } else {
             continue;
         };
@@ -205,7 +224,7 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
         work.push(r);
     }
     if work.is_empty() {
-        println!("nothing to add: every run is recorded");
+        println!("nothing to run: every run is recorded, and none is pending");
         return Ok(());
     }
     let work: Vec<estimate::Work> = work
@@ -229,12 +248,13 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
         )
     };
     println!(
-        "{} runs to add ({} new, {} to extend); estimated cost {} of CPU, {} of wall with \
+        "{} runs to run ({} new, {} to extend, {} pending); estimated cost {} of CPU, {} of wall with \
          {workers} workers on an idle machine ({probed} probed at the start of a run; a \
          settled bed collides more often, up to {}× as often; runs with target errors may stop sooner)",
         work.len(),
         plan.new.len(),
         plan.extend.len(),
+        pending.len(),
         range(e.core_s),
         range(e.wall_s(workers)),
         estimate::SETTLED_MAX,
