@@ -336,9 +336,10 @@ pub struct CollisionsSpec {}
 impl RunSpec {
     /// The scalars this run's observables report (the names `run.target_error` may use and
     /// the `scalars` table holds). A species' scalars need its disks, a pair's χ two disks of
-    /// each kind, δ and δm both species; the pressure and the collision χ a periodic box. A test
-    /// (`observe::tests::every_declared_scalar_is_reported`) checks this list against what
-    /// the observables put into a run's results.
+    /// each kind, δ and δm both species; the pressure and the collision χ a periodic box. The
+    /// test `every_declared_scalar_is_reported` (engine/tests/observables.rs) checks this list
+    /// against what the observables put into a run's results. A listed scalar can still be
+    /// missing from a short run's results (too few blocks, no pair of a kind at contact).
     pub fn scalar_names(&self) -> Vec<&'static str> {
         let o = &self.observables;
         let (n_a, n_b) = (self.system.n_total - self.system.n_b, self.system.n_b);
@@ -575,6 +576,13 @@ impl RunSpec {
             ));
         }
         if let Some(targets) = &r.target_error {
+            if targets.is_empty() {
+                // No target is trivially met: the run would stop at its first check.
+                return Err(err(
+                    "run.target_error",
+                    "is empty: name at least one scalar and its error, or leave it out",
+                ));
+            }
             let measured = self.scalar_names();
             for (name, &t) in targets {
                 let key = format!("run.target_error.{name}");
@@ -849,6 +857,8 @@ mod tests {
             "{}",
             e.reason
         );
+        let e = RunSpec::from_toml_str("[run]\ntarget_error = {}\n").unwrap_err();
+        assert_eq!(e.key, "run.target_error");
         let e = RunSpec::from_toml_str("[run]\ntarget_error = { delta = 0.01 }\n").unwrap_err();
         assert!(
             e.reason.starts_with("this run measures no scalars"),

@@ -306,7 +306,8 @@ fn snapshots_are_taken_at_the_requested_times() {
 }
 
 /// `RunSpec::scalar_names` (what `run.target_error` may name) is exactly what the observables
-/// report, in a bed and in a periodic box, with and without B disks, and with B disks only.
+/// report, in a bed and in a periodic box, with and without B disks, with B disks only, and
+/// with one disk of either species.
 #[test]
 fn every_declared_scalar_is_reported() {
     let every = "[observables]\nprofiles = {}\npair_correlation = { slab = 5.0, r_max = 2.0 }\n\
@@ -338,6 +339,23 @@ fn every_declared_scalar_is_reported() {
             "periodic box of B only",
             "[system]\nn_total = 120\nn_b = 120\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
         ),
+        // One disk of a species: its scalars, but no like pair.
+        (
+            "bed with one B",
+            "[system]\nn_total = 120\nn_b = 1\nwidth = 12.0\n",
+        ),
+        (
+            "bed with one A",
+            "[system]\nn_total = 120\nn_b = 119\nwidth = 12.0\n",
+        ),
+        (
+            "periodic box with one B",
+            "[system]\nn_total = 120\nn_b = 1\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
+        ),
+        (
+            "periodic box with one A",
+            "[system]\nn_total = 120\nn_b = 119\nwidth = 15.0\nheight = 15.0\ngravity = 0.0\n",
+        ),
     ] {
         let spec = RunSpec::from_toml_str(&format!("{system}{run_part}{every}"))
             .unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -346,6 +364,25 @@ fn every_declared_scalar_is_reported() {
         let mut declared = spec.scalar_names();
         reported.sort_unstable();
         declared.sort_unstable();
-        assert_eq!(reported, declared, "{what}");
+        if what.contains("with one") {
+            // A lone disk may be away from the pair observer's reference slab, so its
+            // unlike χ and δm can be missing at run time; no other scalar may be.
+            let missing: Vec<&&str> = declared.iter().filter(|n| !reported.contains(n)).collect();
+            assert!(
+                reported.iter().all(|n| declared.contains(n))
+                    && missing
+                        .iter()
+                        .all(|n| ["chi_ab", "excess_mass"].contains(n)),
+                "{what}: reported {reported:?}, declared {declared:?}"
+            );
+            for like in ["chi_aa", "chi_bb", "chi_collisions_aa", "chi_collisions_bb"] {
+                let lone = if what.contains("one A") { "_aa" } else { "_bb" };
+                if like.ends_with(lone) {
+                    assert!(!declared.contains(&like), "{what}: {like}");
+                }
+            }
+        } else {
+            assert_eq!(reported, declared, "{what}");
+        }
     }
 }

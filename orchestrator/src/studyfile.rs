@@ -257,11 +257,12 @@ fn flatten_grid(
                     "key `grid.{path}`: empty grid (give at least one value)"
                 ));
             }
-            Value::Array(_) if OUTSIDE_IDENTITY.contains(&path.as_str()) => {
+            Value::Array(values) if values.len() > 1 && outside_identity(&path, values) => {
                 return Err(format!(
-                    "key `grid.{path}`: {path} is not part of a run's identity (a point is \
-                     the same whichever value it takes), so it cannot be a grid axis; for \
-                     independent runs of one point use [study] replicas"
+                    "key `grid.{path}`: it sets only what is not part of a run's identity \
+                     ({}: a point is the same whichever value they take), so it cannot be a \
+                     grid axis; for independent runs of one point use [study] replicas",
+                    OUTSIDE_IDENTITY.join(", ")
                 ));
             }
             Value::Array(values) => out.push((path, values.clone())),
@@ -269,6 +270,24 @@ fn flatten_grid(
         }
     }
     Ok(())
+}
+
+/// Whether a grid axis at `path` only varies keys outside a run's identity: the path is
+/// such a key or lies under one, or every value is a table whose leaves all are.
+fn outside_identity(path: &str, values: &[Value]) -> bool {
+    let outside = |p: &str| {
+        OUTSIDE_IDENTITY
+            .iter()
+            .any(|k| p == *k || p.starts_with(&format!("{k}.")))
+    };
+    outside(path)
+        || values.iter().all(|v| match v {
+            Value::Table(t) => {
+                let leaves = leaf_paths(t, path);
+                !leaves.is_empty() && leaves.iter().all(|l| outside(l))
+            }
+            _ => false,
+        })
 }
 
 /// Dotted paths of every leaf of a table.
@@ -493,12 +512,31 @@ system.alpha_b = 0.3
         );
         assert!(Study::parse("[base]\n").unwrap_err().contains("study"));
         // A key outside a run's identity is no grid axis.
-        let e = Study::parse("[study]\nname = \"x\"\n[grid]\nrun.seed = [1, 2]\n").unwrap_err();
-        assert!(
-            e.starts_with("key `grid.run.seed`: run.seed is not part of a run's identity")
-                && e.contains("replicas"),
-            "{e}"
-        );
+        for (grid, key) in [
+            ("run.seed = [1, 2]", "grid.run.seed"),
+            (
+                "run.target_error.delta = [0.1, 0.2]",
+                "grid.run.target_error.delta",
+            ),
+            ("run = [{ seed = 1 }, { seed = 2 }]", "grid.run"),
+        ] {
+            let e = Study::parse(&format!("[study]\nname = \"x\"\n[grid]\n{grid}\n")).unwrap_err();
+            assert!(
+                e.starts_with(&format!("key `{key}`: it sets only what is not part of"))
+                    && e.contains("replicas"),
+                "{grid}: {e}"
+            );
+        }
+        // One value is no axis, and a table that also sets physics is one.
+        for grid in [
+            "run.duration = [20000.0]",
+            "run = [{ seed = 1, warmup = 10.0 }, { seed = 1, warmup = 20.0 }]",
+        ] {
+            assert!(
+                Study::parse(&format!("[study]\nname = \"x\"\n[grid]\n{grid}\n")).is_ok(),
+                "{grid}"
+            );
+        }
         // A grid of tables is merged into the base's table, as a case is.
         let s = Study::parse(
             "[study]\nname = \"x\"\n[base.system]\nn_total = 100\nwidth = 20.0\n\
