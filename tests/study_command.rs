@@ -182,6 +182,51 @@ fn submit_then_status_then_query() {
         "{sum_z2} against {}",
         4.0 * rms_z * rms_z
     );
+    // A copy in which the second replica of the first point warned: that pair alone is in
+    // the warned row (either run of a pair warning puts it there), the other three not.
+    let copy = d.path("warned.db");
+    rusqlite::Connection::open(&db)
+        .unwrap()
+        .execute("VACUUM INTO ?1", [copy.to_str().unwrap()])
+        .unwrap();
+    rusqlite::Connection::open(&copy)
+        .unwrap()
+        .execute(
+            "UPDATE runs SET warnings = 1 WHERE id = (SELECT id FROM runs \
+             WHERE id IN (SELECT run_id FROM scalars WHERE name = 'delta') \
+             ORDER BY point, replica LIMIT 1 OFFSET 1)",
+            [],
+        )
+        .unwrap();
+    let split = query(
+        &copy,
+        "SELECT warned, pairs, rms_z FROM replica_consistency_by_warnings \
+         WHERE study = 'tiny' AND name = 'delta' ORDER BY warned",
+    );
+    let rows: Vec<(String, String, f64)> = split
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].to_string(), f[1].to_string(), f[2].parse().unwrap())
+        })
+        .collect();
+    let quiet = (z2[1..].iter().sum::<f64>() / 3.0).sqrt();
+    assert_eq!(
+        (rows[0].0.as_str(), rows[0].1.as_str()),
+        ("0", "3"),
+        "{split}"
+    );
+    assert_eq!(
+        (rows[1].0.as_str(), rows[1].1.as_str()),
+        ("1", "1"),
+        "{split}"
+    );
+    assert!((rows[0].2 - quiet).abs() <= 1e-9 * quiet, "{split}");
+    assert!(
+        (rows[1].2 - z2[0].sqrt()).abs() <= 1e-9 * z2[0].sqrt(),
+        "{split}"
+    );
     // Every observable table is filled, and every figure view answers.
     for table in [
         "profiles",
@@ -742,8 +787,10 @@ fn runs_dropped_from_the_file_are_orphaned_not_deleted() {
         err.contains("warning: study tiny was last submitted from") && err.contains("a.toml"),
         "{err}"
     );
-    // Edited in place (here: b.toml again, the same text) is not.
-    let again = submit(&d, &d.path("b.toml"), &db);
+    // The same file edited in place is not: b.toml again, with other text.
+    let edited = format!("# edited\n{fewer}");
+    let again = submit(&d, &d.write("b.toml", &edited), &db);
+    assert!(again.status.success());
     assert!(!String::from_utf8_lossy(&again.stderr).contains("warning"));
     let text = String::from_utf8(
         study()

@@ -414,6 +414,24 @@ system.n_b = 30
 system.alpha_b = 0.3
 "#;
 
+    /// A point's id is what links a database's runs to a study file: a change to the
+    /// canonical JSON (a key left out or added, a default made explicit) would orphan every
+    /// recorded run. Pinned for the default spec and one of the paper's points.
+    #[test]
+    fn point_ids_are_pinned() {
+        // Fig. 1a's point; its seed and duration are not part of it.
+        let mut fig1a = RunSpec::default();
+        fig1a.system.n_b = 10;
+        fig1a.system.alpha_b = 0.7;
+        let mut longer = fig1a.clone();
+        longer.run.seed = 7;
+        longer.run.duration = 1.0;
+        assert_eq!(
+            [&RunSpec::default(), &fig1a, &longer].map(point_id),
+            ["39b11bfdce0448df", "135de3f1816ef75a", "135de3f1816ef75a"].map(String::from)
+        );
+    }
+
     #[test]
     fn grid_is_a_cartesian_product_plus_cases_times_replicas() {
         let s = Study::parse(FILE).unwrap();
