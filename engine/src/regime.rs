@@ -83,8 +83,9 @@ pub fn solid_layer(p: &Profiles, sigma: f64) -> Option<String> {
         format!(
             "solid layer: the packing fraction averaged over {z0:.2} ≤ z < {z1:.2} is {eta:.3}, \
              above hard-disk melting (η ≈ 0.70–0.72): a crystal or hexatic layer, not a fluid; \
-             its slow rearrangements outlast a run, so error bars here are too small (1.3–2.2× \
-             between the paper's replicas; more replicas or longer runs tell)"
+             its slow rearrangements outlast a run, so the error bars of δ, the centres of mass \
+             and the temperatures are too small here (1.3–2.2× between the paper's replicas; \
+             more replicas or longer runs tell)"
         )
     })
 }
