@@ -630,6 +630,17 @@ fn histogram(name: &str, slab: f64, r_max: f64, dr: f64, sigma: f64) -> Result<(
             "must exceed the diameter",
         ));
     }
+    // The contact value χ fits at least two bins above σ.
+    if (r_max - sigma) / dr < 2.0 - 1e-9 {
+        return Err(err(
+            &format!("observables.{name}.dr"),
+            format!(
+                "{dr} leaves fewer than two bins between σ = {sigma} and r_max = {r_max} \
+                 (give dr ≤ {})",
+                (r_max - sigma) / 2.0
+            ),
+        ));
+    }
     Ok(())
 }
 
@@ -933,6 +944,10 @@ mod tests {
             (
                 "[run]\nduration = 2.0\nsample_interval = 10.0",
                 "run.duration",
+            ),
+            (
+                "[observables]\npair_correlation = { dr = 10.0, r_max = 6.0 }",
+                "observables.pair_correlation.dr",
             ),
             ("[floor]\nrestitution = 1.5", "floor.restitution"),
         ] {
