@@ -349,6 +349,8 @@ pub fn record_study(
         .transaction_with_behavior(TransactionBehavior::Immediate)
         .map_err(err)?;
     let h = &study.header;
+    // The file as an absolute path, so that a submit from another directory is recognised.
+    let file_path = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
     tx.execute(
         "INSERT INTO studies (name, description, file_path, file_text, seed, replicas, submitted, cancel_requested)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, 0)
@@ -357,7 +359,7 @@ pub fn record_study(
         params![
             h.name,
             h.description,
-            path.display().to_string(),
+            file_path.display().to_string(),
             study.text,
             h.seed as i64,
             h.replicas,
