@@ -577,6 +577,9 @@ const NEXT_ROW: &str = "(SELECT coalesce(max(attempt), 0) + 1 FROM attempts WHER
 pub struct Claim {
     pub attempt: i64,
     pub row: i64,
+    /// The orchestrator that claimed it: an attempt's end changes the run only while it
+    /// is still this one's (a run reclaimed and claimed elsewhere is left to its new owner).
+    pub owner_pid: u32,
 }
 
 /// Marks a pending run as running on this host; `None` if someone else took it.
@@ -607,7 +610,11 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
         |r| r.get(0),
     )?;
     tx.commit()?;
-    Ok(Some(Claim { attempt, row }))
+    Ok(Some(Claim {
+        attempt,
+        row,
+        owner_pid,
+    }))
 }
 
 /// Progress of a running run: heartbeat, worker pid, simulated time.
@@ -654,14 +661,18 @@ pub fn end_attempt(
     claim: Claim,
     ending: Ending,
 ) -> rusqlite::Result<()> {
-    let Claim { attempt, row } = claim;
+    let Claim {
+        attempt,
+        row,
+        owner_pid,
+    } = claim;
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     match ending {
         Ending::Interrupted => {
             tx.execute(
                 "UPDATE runs SET state = 'pending', attempts = max(attempts - 1, 0), pid = NULL,
-                     owner_pid = NULL WHERE id = ?1 AND state = 'running'",
-                [id],
+                     owner_pid = NULL WHERE id = ?1 AND state = 'running' AND owner_pid = ?2",
+                params![id, owner_pid],
             )?;
             tx.execute(
                 "UPDATE attempts SET ended = ?3, outcome = 'interrupted'
@@ -680,8 +691,8 @@ pub fn end_attempt(
             };
             tx.execute(
                 "UPDATE runs SET state = ?2, last_error = ?3, pid = NULL, owner_pid = NULL
-                 WHERE id = ?1 AND state = 'running'",
-                params![id, state, error],
+                 WHERE id = ?1 AND state = 'running' AND owner_pid = ?4",
+                params![id, state, error, owner_pid],
             )?;
             tx.execute(
                 "UPDATE attempts SET ended = ?3, outcome = 'failed', error = ?4
