@@ -282,13 +282,19 @@ fn submit_then_status_then_query() {
         String::from_utf8(table.stdout).unwrap(),
         "state  n\n-----  -\ndone   8\n"
     );
-    let refused = study()
-        .args(["query", "--db"])
-        .arg(&db)
-        .arg("DELETE FROM runs")
-        .output()
-        .unwrap();
-    assert_eq!(refused.status.code(), Some(2));
+    for write in ["DELETE FROM runs", "attach 'other.db' AS other"] {
+        let refused = study()
+            .args(["query", "--db"])
+            .arg(&db)
+            .arg(write)
+            .output()
+            .unwrap();
+        assert_eq!(refused.status.code(), Some(2), "{write}");
+        assert!(
+            String::from_utf8_lossy(&refused.stderr).contains("would write (refused)"),
+            "{write}"
+        );
+    }
     assert_eq!(query(&db, "SELECT count(*) FROM runs"), "count(*)\n8\n");
     // Re-submitting runs nothing again.
     let again = submit(&d, &file, &db);

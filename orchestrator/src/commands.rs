@@ -241,11 +241,12 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
         format!("{} of its {} points", e.probed, e.points)
     };
     let range = |s: f64| {
-        format!(
-            "{}–{}",
-            duration_text(s),
-            duration_text(s * estimate::SETTLED_MAX)
-        )
+        let (lo, hi) = (duration_text(s), duration_text(s * estimate::SETTLED_MAX));
+        if lo == hi {
+            format!("about {lo}")
+        } else {
+            format!("{lo}–{hi}")
+        }
     };
     println!(
         "{} runs to run ({} new, {} to extend, {} pending); estimated cost {} of CPU, {} of wall with \
@@ -606,7 +607,13 @@ pub fn query(sql: &str, values: &[String], db_path: &Path, csv_out: bool) -> Res
     let mut stmt = conn
         .prepare(sql)
         .map_err(|e| Failure::Input(format!("query: {e}")))?;
-    if !stmt.readonly() {
+    // SQLite counts ATTACH and DETACH as read-only statements; they reach other files.
+    let first = sql
+        .split_whitespace()
+        .next()
+        .unwrap_or("")
+        .to_ascii_uppercase();
+    if !stmt.readonly() || first == "ATTACH" || first == "DETACH" {
         return Err(Failure::Input(
             "query: study query is read-only; this statement would write (refused)".into(),
         ));
