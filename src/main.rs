@@ -151,8 +151,8 @@ enum Command {
         quick: bool,
         /// Instead of the matrix: one long Fig. 1b run of this many pair collisions (e.g.
         /// 1e9), audited every 10^7 collisions (overlap, floor, NaN), with a line per audit.
-        #[arg(long, value_name = "COLLISIONS")]
-        long: Option<f64>,
+        #[arg(long, value_name = "COLLISIONS", value_parser = parse_collisions)]
+        long: Option<u64>,
         /// Only the cases whose name contains this text.
         #[arg(long, value_name = "TEXT")]
         only: Option<String>,
@@ -305,6 +305,17 @@ fn parse_workers(s: &str) -> Result<NonZeroUsize, String> {
     NonZeroUsize::new(n).ok_or_else(|| "at least 1 worker is needed".to_string())
 }
 
+/// `--long COLLISIONS`: a count ≥ 1, in the form 1e9 too (0, a negative number or NaN cast to
+/// u64 would make an empty run that reports an overlap of -inf).
+fn parse_collisions(s: &str) -> Result<u64, String> {
+    match s.parse::<f64>() {
+        Ok(n) if n.is_finite() && n >= 1.0 => Ok(n as u64),
+        _ => Err(format!(
+            "`{s}` is not a number of pair collisions (give one ≥ 1, e.g. 1e9)"
+        )),
+    }
+}
+
 fn workers(n: Option<NonZeroUsize>) -> usize {
     n.or_else(|| std::thread::available_parallelism().ok())
         .map_or(1, NonZeroUsize::get)
@@ -381,16 +392,7 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
         Command::Stress {
             long: Some(collisions),
             ..
-        } => {
-            // `as u64` would turn 0, a negative number or NaN into an empty run that reports
-            // an overlap of -inf.
-            if !(collisions.is_finite() && collisions >= 1.0) {
-                return Err(Failure::Input(format!(
-                    "--long: {collisions} is not a number of pair collisions (give one ≥ 1, e.g. 1e9)"
-                )));
-            }
-            orchestrator::stress::long(collisions as u64, 10_000_000)
-        }
+        } => orchestrator::stress::long(collisions, 10_000_000),
         Command::Claims { study, markdown } => {
             die_quietly_on_closed_stdout();
             orchestrator::claims::claims(db, study.as_deref(), markdown)

@@ -66,7 +66,7 @@ pub fn solid_box(spec: &RunSpec) -> Option<String> {
 /// thinner than a diameter is not an area fraction (a row of disk centres in a bin of 0.5σ
 /// reads as η ≈ 1.6), so it is averaged over a window of at least one diameter first. The
 /// warning also says that the run's error bars are too small there: in stop 27's paper run the
-/// replicas of such points disagreed by rms z 1.3–2.2, against 0.8–1.0 elsewhere (README).
+/// replicas of such points disagreed by rms z 1.3–2.2, against 0.79–1.03 elsewhere (README).
 pub fn solid_layer(p: &Profiles, sigma: f64) -> Option<String> {
     let k = ((sigma / p.bin - 1e-9).ceil() as usize).max(1);
     let packing: Vec<f64> = p.rows.iter().map(|r| r.packing.unwrap_or(0.0)).collect();

@@ -630,7 +630,7 @@ fn histogram(name: &str, slab: f64, r_max: f64, dr: f64, sigma: f64) -> Result<(
             "must exceed the diameter",
         ));
     }
-    // The contact value χ fits at least two bins above σ.
+    // A histogram of one bin has no shape (and the contact value χ fits at least two).
     if (r_max - sigma) / dr < 2.0 - 1e-9 {
         return Err(err(
             &format!("observables.{name}.dr"),

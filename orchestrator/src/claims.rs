@@ -449,7 +449,7 @@ pub fn claims(db_path: &Path, study: Option<&str>, markdown: bool) -> Result<(),
     let conn = db::open_read_only(db_path)?;
     let study = match study {
         Some(s) => s.to_string(),
-        None => default_study(&conn),
+        None => default_study(&conn, db_path),
     };
     let study = study.as_str();
     db::require_study(&conn, db_path, study)?;
@@ -491,12 +491,18 @@ pub fn claims(db_path: &Path, study: Option<&str>, markdown: bool) -> Result<(),
         }
     }
     // A read-only archive from before migration 0008 has no such view: no caveat then.
-    let Ok(mut q) = conn.prepare(
+    let mut q = match conn.prepare(
         "SELECT name, warned, rms_z, pairs FROM replica_consistency_by_warnings \
          WHERE study = ?1 ORDER BY rms_z DESC, name",
-    ) else {
-        eprintln!("(no replica_consistency_by_warnings in this database: no caveat on the errors)");
-        return Ok(());
+    ) {
+        Ok(q) => q,
+        Err(e) if e.to_string().contains("no such table") => {
+            eprintln!(
+                "(no replica_consistency_by_warnings in this database: no caveat on the errors)"
+            );
+            return Ok(());
+        }
+        Err(e) => return Err(Failure::Runtime(format!("{}: {e}", db_path.display()))),
     };
     let rows: Vec<Consistency> = q
         .query_map([study], |r| {
@@ -515,18 +521,21 @@ pub fn claims(db_path: &Path, study: Option<&str>, markdown: bool) -> Result<(),
     Ok(())
 }
 
-/// `paper`, or `smoke` (the README's first command's reduced paper) when the database has
-/// no `paper` but a `smoke`; said on stderr.
-fn default_study(conn: &rusqlite::Connection) -> String {
-    let has = |name: &str| {
-        conn.query_row("SELECT 1 FROM studies WHERE name = ?1", [name], |_| Ok(()))
-            .is_ok()
-    };
-    if !has("paper") && has("smoke") {
-        eprintln!("no study `paper` in the database: the claims are judged on `smoke`");
-        "smoke".to_string()
-    } else {
-        "paper".to_string()
+/// The first of [`db::PAPER_STUDIES`] the database holds (said on stderr when it is not the
+/// first), else `paper`, which then fails as an unknown study.
+fn default_study(conn: &rusqlite::Connection, db_path: &Path) -> String {
+    let found = db::PAPER_STUDIES
+        .iter()
+        .find(|s| db::require_study(conn, db_path, s).is_ok());
+    match found {
+        Some(&s) if s != db::PAPER_STUDIES[0] => {
+            eprintln!(
+                "no study `{}` in the database: the claims are judged on `{s}`",
+                db::PAPER_STUDIES[0]
+            );
+            s.to_string()
+        }
+        _ => db::PAPER_STUDIES[0].to_string(),
     }
 }
 

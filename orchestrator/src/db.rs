@@ -31,6 +31,10 @@ pub fn numeric_rows(
 }
 
 /// Fails with a bad-input error unless the database at `db_path` holds a study `name`.
+/// The studies that hold the paper, in the order `plot` and `claims` look for them when not
+/// told: the whole paper, then the README's first command's reduced one.
+pub const PAPER_STUDIES: [&str; 2] = ["paper", "smoke"];
+
 pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<(), Failure> {
     let exists: i64 = conn
         .query_row(

@@ -17,7 +17,7 @@ pub fn read_spec(path: &Path) -> Result<RunSpec, Failure> {
     };
     spec.map_err(|e| {
         // A study file's sections are not a run spec's.
-        let study_file = ["study", "base", "grid", "cases", "slurm"].contains(&e.key.as_str())
+        let study_file = crate::studyfile::TOP_KEYS.contains(&e.key.as_str())
             && e.reason.starts_with("unknown field");
         if study_file {
             Failure::input(

@@ -56,7 +56,8 @@ pub struct PlannedRun {
     pub origin: String,
 }
 
-const TOP_KEYS: [&str; 5] = ["study", "base", "grid", "cases", "slurm"];
+/// The sections of a study file.
+pub const TOP_KEYS: [&str; 5] = ["study", "base", "grid", "cases", "slurm"];
 
 impl Study {
     /// Reads, validates and expands a study file. Every error names the file, the key and

@@ -26,7 +26,6 @@ const HOME: [&str; 10] = [
     "fig8",
     "fig9",
 ];
-const FALLBACKS: [&str; 2] = ["paper", "smoke"];
 
 /// A figure to draw: its number and the study whose runs it shows.
 #[derive(Debug, Clone)]
@@ -56,7 +55,7 @@ pub fn targets(conn: &Connection, what: &str, study: Option<&str>) -> Result<Vec
             return Some(s.to_string());
         }
         std::iter::once(HOME[figure])
-            .chain(FALLBACKS)
+            .chain(db::PAPER_STUDIES)
             .find(|s| known.iter().any(|k| k == s))
             .map(String::from)
     };
