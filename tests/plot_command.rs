@@ -74,6 +74,17 @@ system.height = [32.0, 24.0, 20.0]
 "#;
 
 /// Width and height from a PNG's IHDR chunk.
+/// `study plot all` of the reduced studies in `db` into `out`.
+fn plot_all(db: &Path, out: &Path) -> std::process::Output {
+    study()
+        .args(["plot", "all", "--study", "reduced", "--out"])
+        .arg(out)
+        .arg("--db")
+        .arg(db)
+        .output()
+        .unwrap()
+}
+
 fn png_size(path: &Path) -> (u32, u32) {
     let b = std::fs::read(path).unwrap();
     assert_eq!(
@@ -107,13 +118,7 @@ fn every_figure_is_drawn_from_reduced_studies() {
         );
     }
     let figures = dir.path().join("figures");
-    let out = study()
-        .args(["plot", "all", "--study", "reduced", "--out"])
-        .arg(&figures)
-        .arg("--db")
-        .arg(&db)
-        .output()
-        .unwrap();
+    let out = plot_all(&db, &figures);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("skipped"), "{stderr}");
@@ -168,13 +173,7 @@ fn every_figure_is_drawn_from_reduced_studies() {
     perm.set_readonly(true);
     std::fs::set_permissions(&archived, perm).unwrap();
     let again = dir.path().join("figures-again");
-    let out = study()
-        .args(["plot", "all", "--study", "reduced", "--out"])
-        .arg(&again)
-        .arg("--db")
-        .arg(&archived)
-        .output()
-        .unwrap();
+    let out = plot_all(&archived, &again);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success() && !stderr.contains("skipped"),

@@ -375,11 +375,14 @@ fn every_declared_scalar_is_reported() {
                         .all(|n| ["chi_ab", "excess_mass"].contains(n)),
                 "{what}: reported {reported:?}, declared {declared:?}"
             );
-            for like in ["chi_aa", "chi_bb", "chi_collisions_aa", "chi_collisions_bb"] {
-                let lone = if what.contains("one A") { "_aa" } else { "_bb" };
-                if like.ends_with(lone) {
-                    assert!(!declared.contains(&like), "{what}: {like}");
-                }
+            // The lone species has no like pair, so no like χ is declared.
+            let lone_like = if what.contains("one A") {
+                ["chi_aa", "chi_collisions_aa"]
+            } else {
+                ["chi_bb", "chi_collisions_bb"]
+            };
+            for like in lone_like {
+                assert!(!declared.contains(&like), "{what}: {like}");
             }
         } else {
             assert_eq!(reported, declared, "{what}");
