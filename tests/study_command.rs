@@ -73,6 +73,121 @@ fn on(db: &Path, args: &[&str]) -> std::process::Output {
     study().args(args).arg("--db").arg(db).output().unwrap()
 }
 
+/// Migration 0010 on `copy`, a database of 4 points × 2 replicas in which the second replica
+/// of the first point warned; `v` holds δ's (value, error) by point and replica. That
+/// replica's δ is moved by 5 errors, so the warned pair's z is large: the first point's δ
+/// error must be the runs' combined error times |z| of that pair (the study's only warned
+/// pair), and every other point's must be the runs' combined error, unscaled.
+fn point_error_is_scaled_where_a_run_warned(copy: &Path, v: &[(f64, f64)]) {
+    rusqlite::Connection::open(copy)
+        .unwrap()
+        .execute(
+            "UPDATE scalars SET value = value + 5 * error WHERE name = 'delta' AND run_id = \
+             (SELECT id FROM runs WHERE warnings > 0)",
+            [],
+        )
+        .unwrap();
+    let z0 = (v[0].0 - (v[1].0 + 5.0 * v[1].1)).abs() / (v[0].1.powi(2) + v[1].1.powi(2)).sqrt();
+    assert!(
+        z0 > 1.0,
+        "the warned pair's z {z0} must exceed 1 for the test to bite"
+    );
+    let got = query(
+        copy,
+        "SELECT error, error_runs, error_scale, warned FROM point_scalars \
+         WHERE study = 'tiny' AND name = 'delta' ORDER BY point",
+    );
+    let rows: Vec<Vec<f64>> = got
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{got}");
+    for (k, row) in rows.iter().enumerate() {
+        let (e1, e2) = (v[2 * k].1, v[2 * k + 1].1);
+        let runs = (e1 * e1 + e2 * e2).sqrt() / 2.0;
+        let (scale, warned) = if k == 0 { (z0, 1.0) } else { (1.0, 0.0) };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b;
+        assert!(close(row[1], runs), "point {k}: error_runs {got}");
+        assert!(close(row[2], scale), "point {k}: error_scale {got}");
+        assert!(close(row[0], runs * scale), "point {k}: error {got}");
+        assert_eq!(row[3], warned, "point {k}: warned {got}");
+    }
+    // The figure view reads the scaled error.
+    let fig4 = query(
+        copy,
+        "SELECT delta_err FROM fig4_segregation WHERE study = 'tiny' ORDER BY point LIMIT 1",
+    );
+    let delta_err: f64 = fig4.lines().nth(1).unwrap().parse().unwrap();
+    assert!(
+        (delta_err - rows[0][0]).abs() <= 1e-12 * rows[0][0],
+        "{fig4}"
+    );
+}
+
+/// Migration 0010's profiles on `copy` (as in [`point_error_is_scaled_where_a_run_warned`]):
+/// the warned run's n_A profile is moved by 5 errors in every bin, so the warned pair's rms z
+/// over bins, by hand, is above 1; Fig. 1's n_A error must be the replicas' combined error
+/// times that rms z in the first point's bins, and unscaled elsewhere.
+fn profile_error_is_scaled_where_a_run_warned(copy: &Path) {
+    rusqlite::Connection::open(copy)
+        .unwrap()
+        .execute(
+            "UPDATE profiles SET density_a = density_a + 5 * density_a_err \
+             WHERE run_id = (SELECT id FROM runs WHERE warnings > 0)",
+            [],
+        )
+        .unwrap();
+    // Every run's bins: point, z, value, error, whether any replica of the point warned.
+    let bins = query(
+        copy,
+        "SELECT r.point, p.z, p.density_a, p.density_a_err, \
+         (SELECT max(o.warnings > 0) FROM runs o WHERE o.point = r.point) \
+         FROM profiles p JOIN runs r ON r.id = p.run_id WHERE r.n_b > 0 \
+         ORDER BY r.point, p.z, r.replica",
+    );
+    let rows: Vec<Vec<String>> = bins
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    let num = |s: &str| s.parse::<f64>().unwrap();
+    let mut z2 = Vec::new();
+    let mut expected = Vec::new();
+    // One bin of one point: both replicas' rows, or one where the other's profile ends lower.
+    for bin in rows.chunk_by(|a, b| a[0] == b[0] && a[1] == b[1]) {
+        let errors: Vec<f64> = bin.iter().map(|r| num(&r[3])).collect();
+        let warned = bin[0][4] == "1";
+        if let [e1, e2] = errors[..] {
+            if warned && e1 > 0.0 && e2 > 0.0 {
+                z2.push((num(&bin[0][2]) - num(&bin[1][2])).powi(2) / (e1 * e1 + e2 * e2));
+            }
+        }
+        let combined = errors.iter().map(|e| e * e).sum::<f64>().sqrt() / errors.len() as f64;
+        expected.push((combined, warned));
+    }
+    let scale = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt();
+    assert!(
+        scale > 1.0,
+        "the warned bins' rms z {scale} must exceed 1 for the test to bite"
+    );
+    let fig1 = query(
+        copy,
+        "SELECT density_a_err FROM fig1_density WHERE study = 'tiny' ORDER BY point, z",
+    );
+    let got: Vec<f64> = fig1.lines().skip(1).map(num).collect();
+    assert_eq!(got.len(), expected.len(), "{fig1}");
+    let scaled = expected.iter().filter(|(_, w)| *w).count();
+    assert!(scaled > 0 && scaled < expected.len());
+    for (g, (runs, warned)) in got.iter().zip(&expected) {
+        let want = if *warned { runs * scale } else { *runs };
+        assert!(
+            (g - want).abs() <= 1e-9 * want,
+            "{g} against {want} (warned: {warned})"
+        );
+    }
+}
+
 fn query(db: &Path, sql: &str) -> String {
     let out = study()
         .args(["query", "--csv", "--db"])
@@ -227,6 +342,8 @@ fn submit_then_status_then_query() {
         (rows[1].2 - z2[0].sqrt()).abs() <= 1e-9 * z2[0].sqrt(),
         "{split}"
     );
+    point_error_is_scaled_where_a_run_warned(&copy, &v);
+    profile_error_is_scaled_where_a_run_warned(&copy);
     // Every observable table is filled, and every figure view answers.
     for table in [
         "profiles",
@@ -785,14 +902,27 @@ fn runs_dropped_from_the_file_are_orphaned_not_deleted() {
             .success()
     );
     let fewer = tiny(30.0).replace("system.n_b = [5, 10]", "system.n_b = [5]");
-    let out = submit(&d, &d.write("b.toml", &fewer), &db);
+    let b = d.write("b.toml", &fewer);
+    // Another file under the same name: said, in case it was a copy left unrenamed; a dry
+    // run says it before anything is recorded.
+    let warned = |out: &std::process::Output| {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("warning: study tiny was last submitted from") && err.contains("a.toml"),
+            "{err}"
+        );
+    };
+    let dry = study()
+        .args(["submit", "--dry-run", "--db"])
+        .arg(&db)
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(dry.status.success());
+    warned(&dry);
+    let out = submit(&d, &b, &db);
     assert!(out.status.success());
-    // Another file under the same name: said, in case it was a copy left unrenamed.
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("warning: study tiny was last submitted from") && err.contains("a.toml"),
-        "{err}"
-    );
+    warned(&out);
     // The same file edited in place is not: b.toml again, with other text.
     let edited = format!("# edited\n{fewer}");
     let again = submit(&d, &d.write("b.toml", &edited), &db);

@@ -748,7 +748,8 @@ fn plain_types(message: &str) -> String {
 }
 
 fn plain_type_words(message: &str) -> String {
-    const PLAIN: [(&str, &str); 8] = [
+    const PLAIN: [(&str, &str); 9] = [
+        ("expected a nonzero u32", "expected a whole number ≥ 1"),
         ("expected usize", "expected a whole number ≥ 0"),
         ("expected u64", "expected a whole number ≥ 0"),
         ("expected u32", "expected a whole number ≥ 0"),

@@ -576,7 +576,9 @@ fn honesty_caveat(study: &str, rows: &[Consistency]) -> Option<String> {
     if !warned.is_empty() {
         parts.push(format!(
             "At the points where a run warned (runs.warnings: a solid layer or a busy collapse \
-             remedy): {}.",
+             remedy): {}; there point_scalars and Figs. 4 and 5 multiply the errors by these \
+             factors (point_scalars.error_scale) and Figs. 1–3 by the profiles' own \
+             (profile_error_scale); the pair correlations and contact values do not.",
             list(&warned)
         ));
     }
@@ -630,7 +632,8 @@ mod tests {
         );
         assert!(
             line.contains(
-                "collapse remedy): temperature_b 2.18 (18 pairs), z_b 1.58 (18 pairs). ("
+                "collapse remedy): temperature_b 2.18 (18 pairs), z_b 1.58 (18 pairs); there \
+                 point_scalars"
             ),
             "{line}"
         );

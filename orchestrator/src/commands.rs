@@ -74,8 +74,8 @@ fn submit_study(
     };
     if opts.dry_run {
         return match &target {
-            Some(t) => slurm::dry_run(study, db_path, &resources, t),
-            None => dry_run(study, db_path, opts.workers),
+            Some(t) => slurm::dry_run(study, file, db_path, &resources, t),
+            None => dry_run(study, file, db_path, opts.workers),
         };
     }
     if let Some(t) = &target {
@@ -84,13 +84,8 @@ fn submit_study(
     let mut conn = db::open(db_path)?;
     let reclaimed = db::reclaim_stale(&mut conn, db::STALE_S).map_err(sql_err(db_path))?;
     let plan = db::record_study(&mut conn, file, study)?;
-    if let Some(other) = &plan.other_file {
-        eprintln!(
-            "warning: study {name} was last submitted from {other}, with other text; it is now \
-             {}'s (two files with the same [study] name share one study: its runs not in this \
-             file are orphaned, and `study resume {name}` runs this file)",
-            file.display()
-        );
+    if let Some(warning) = plan.other_file_warning(study, file) {
+        eprintln!("{warning}");
     }
     if !opts.quiet {
         eprintln!(
@@ -162,7 +157,7 @@ fn submit_study(
 }
 
 /// Lists what a submit would add, with an estimate of the cost from a short probe run.
-fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure> {
+fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result<(), Failure> {
     // The plan, and the measured time each finished run to extend already has (a run stopped
     // by its target error has less than the duration it was asked for).
     let mut done = std::collections::BTreeMap::new();
@@ -171,7 +166,10 @@ fn dry_run(study: &Study, db_path: &Path, workers: usize) -> Result<(), Failure>
     let mut pending = std::collections::BTreeSet::new();
     let plan = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
-        let plan = db::plan(&conn, study).map_err(sql_err(db_path))?;
+        let plan = db::plan(&conn, file, study).map_err(sql_err(db_path))?;
+        if let Some(warning) = plan.other_file_warning(study, file) {
+            eprintln!("{warning}");
+        }
         for id in &plan.extend {
             let d: f64 = conn
                 .query_row(

@@ -53,7 +53,7 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 9] = [
+pub const MIGRATIONS: [(&str, &str); 10] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -86,6 +86,10 @@ pub const MIGRATIONS: [(&str, &str); 9] = [
     (
         "0009_replica_consistency_sum",
         include_str!("../../migrations/0009_replica_consistency_sum.sql"),
+    ),
+    (
+        "0010_point_error_scale",
+        include_str!("../../migrations/0010_point_error_scale.sql"),
     ),
 ];
 
@@ -281,9 +285,28 @@ pub struct SubmitPlan {
     pub other_file: Option<String>,
 }
 
-/// Which of a study's runs are new or need extending (read only).
-pub fn plan(conn: &Connection, study: &Study) -> Result<SubmitPlan, rusqlite::Error> {
-    let mut plan = SubmitPlan::default();
+impl SubmitPlan {
+    /// The warning for a study last submitted from another file with other text, if it was.
+    pub fn other_file_warning(&self, study: &Study, file: &Path) -> Option<String> {
+        let name = &study.header.name;
+        self.other_file.as_ref().map(|other| {
+            format!(
+                "warning: study {name} was last submitted from {other}, with other text; it is \
+                 now {}'s (two files with the same [study] name share one study: its runs not \
+                 in this file are orphaned, and `study resume {name}` runs this file)",
+                file.display()
+            )
+        })
+    }
+}
+
+/// Which of a study's runs are new or need extending, and whether the study was last
+/// submitted from another file than `file` (read only).
+pub fn plan(conn: &Connection, file: &Path, study: &Study) -> Result<SubmitPlan, rusqlite::Error> {
+    let mut plan = SubmitPlan {
+        other_file: other_file(conn, file, study)?,
+        ..SubmitPlan::default()
+    };
     let mut get = conn.prepare("SELECT state, duration, spec FROM runs WHERE id = ?1")?;
     for r in &study.runs {
         let row: Option<(String, f64, String)> = get
@@ -347,8 +370,7 @@ pub fn record_study(
     study: &Study,
 ) -> Result<SubmitPlan, Failure> {
     let err = |e: rusqlite::Error| db_error(path, e);
-    let mut plan = plan(conn, study).map_err(err)?;
-    plan.other_file = other_file(conn, path, study).map_err(err)?;
+    let plan = plan(conn, path, study).map_err(err)?;
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)
         .map_err(err)?;
@@ -366,7 +388,7 @@ pub fn record_study(
             file_path.display().to_string(),
             study.text,
             h.seed as i64,
-            h.replicas,
+            h.replicas.get(),
             now()
         ],
     )

@@ -173,6 +173,7 @@ impl Target {
 /// submission would use, touching neither the database nor the queue.
 pub fn dry_run(
     study: &Study,
+    file: &Path,
     db_path: &Path,
     res: &Resources,
     target: &Target,
@@ -182,7 +183,10 @@ pub fn dry_run(
     runs.sort_by(|a, b| (&a.point, a.replica).cmp(&(&b.point, b.replica)));
     let ids: Vec<String> = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
-        let plan = db::plan(&conn, study).map_err(err)?;
+        let plan = db::plan(&conn, file, study).map_err(err)?;
+        if let Some(warning) = plan.other_file_warning(study, file) {
+            eprintln!("{warning}");
+        }
         let mut state = conn
             .prepare("SELECT state FROM runs WHERE id = ?1")
             .map_err(err)?;

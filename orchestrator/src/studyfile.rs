@@ -12,6 +12,7 @@ use crate::error::Failure;
 use engine::RunSpec;
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::num::NonZeroU32;
 use std::path::Path;
 use toml::{Table, Value};
 
@@ -22,14 +23,15 @@ pub struct StudyHeader {
     pub name: String,
     #[serde(default)]
     pub description: String,
+    /// Independent runs of each point (different seeds), at least 1.
     #[serde(default = "one")]
-    pub replicas: u32,
+    pub replicas: NonZeroU32,
     #[serde(default)]
     pub seed: u64,
 }
 
-fn one() -> u32 {
-    1
+fn one() -> NonZeroU32 {
+    NonZeroU32::MIN
 }
 
 /// A parsed and expanded study file.
@@ -109,9 +111,6 @@ impl Study {
                 "key `study.name`: `{}` must be non-empty letters, digits, '-', '_' or '.'",
                 header.name
             ));
-        }
-        if header.replicas == 0 {
-            return Err("key `study.replicas`: must be at least 1".into());
         }
         let base = match table.get("base") {
             None => Table::new(),
@@ -211,7 +210,7 @@ impl Study {
                 ));
             }
             seen.insert(point.clone(), origin.clone());
-            for replica in 0..header.replicas {
+            for replica in 0..header.replicas.get() {
                 let id = run_id(&point, header.seed, replica);
                 let seed = if explicit_seed {
                     spec.run.seed.wrapping_add(replica as u64)
@@ -572,7 +571,17 @@ system.alpha_b = 0.3
         let e = Study::parse("[study]\nname = \"x\"\nreplicas = \"two\"\n").unwrap_err();
         assert_eq!(
             e,
-            "key `study.replicas`: invalid type: string \"two\", expected a whole number ≥ 0"
+            "key `study.replicas`: invalid type: string \"two\", expected a whole number ≥ 1"
         );
+        for bad in ["0", "-1"] {
+            let e =
+                Study::parse(&format!("[study]\nname = \"x\"\nreplicas = {bad}\n")).unwrap_err();
+            assert_eq!(
+                e,
+                format!(
+                    "key `study.replicas`: invalid value: integer `{bad}`, expected a whole number ≥ 1"
+                )
+            );
+        }
     }
 }
