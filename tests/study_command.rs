@@ -158,10 +158,12 @@ fn profile_error_is_scaled_where_a_run_warned(copy: &Path) {
     for bin in rows.chunk_by(|a, b| a[0] == b[0] && a[1] == b[1]) {
         let errors: Vec<f64> = bin.iter().map(|r| num(&r[3])).collect();
         let warned = bin[0][4] == "1";
-        if let [e1, e2] = errors[..] {
-            if warned && e1 > 0.0 && e2 > 0.0 {
-                z2.push((num(&bin[0][2]) - num(&bin[1][2])).powi(2) / (e1 * e1 + e2 * e2));
-            }
+        if let [e1, e2] = errors[..]
+            && warned
+            && e1 > 0.0
+            && e2 > 0.0
+        {
+            z2.push((num(&bin[0][2]) - num(&bin[1][2])).powi(2) / (e1 * e1 + e2 * e2));
         }
         let combined = errors.iter().map(|e| e * e).sum::<f64>().sqrt() / errors.len() as f64;
         expected.push((combined, warned));
