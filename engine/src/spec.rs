@@ -566,6 +566,21 @@ impl RunSpec {
                 ),
             ));
         }
+        // A run measures a whole number of intervals; any other duration would be rounded
+        // and the run would measure a different time than it records.
+        let intervals = (r.duration / r.sample_interval).round();
+        if (intervals * r.sample_interval - r.duration).abs() > 1e-9 * r.duration {
+            return Err(err(
+                "run.duration",
+                format!(
+                    "{} is not a whole number of run.sample_interval = {} (the nearest are {} and {})",
+                    r.duration,
+                    r.sample_interval,
+                    (r.duration / r.sample_interval).floor() * r.sample_interval,
+                    (r.duration / r.sample_interval).ceil() * r.sample_interval
+                ),
+            ));
+        }
         positive("run.initial_temperature", r.initial_temperature)?;
         positive("run.checkpoint_every", r.checkpoint_every)?;
         positive("run.initial_packing", r.initial_packing)?;
@@ -947,6 +962,10 @@ mod tests {
                 "run.duration",
             ),
             (
+                "[run]\nduration = 10.4\nsample_interval = 1.0",
+                "run.duration",
+            ),
+            (
                 "[observables]\npair_correlation = { dr = 10.0, r_max = 6.0 }",
                 "observables.pair_correlation.dr",
             ),
@@ -955,6 +974,16 @@ mod tests {
             let e = RunSpec::from_toml_str(text).unwrap_err();
             assert_eq!(e.key, key, "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn a_duration_must_be_whole_intervals() {
+        let e =
+            RunSpec::from_toml_str("[run]\nduration = 10.4\nsample_interval = 1.0").unwrap_err();
+        assert!(e.to_string().contains("the nearest are 10 and 11"), "{e}");
+        // 3 × 0.1 is not exactly 0.3 in floating point: the check allows for that.
+        RunSpec::from_toml_str("[run]\nduration = 0.3\nsample_interval = 0.1").unwrap();
+        RunSpec::from_toml_str("[run]\nduration = 20000.0\nsample_interval = 0.5").unwrap();
     }
 
     #[test]
