@@ -369,7 +369,12 @@ pub fn record_study(
     path: &Path,
     study: &Study,
 ) -> Result<SubmitPlan, Failure> {
-    let err = |e: rusqlite::Error| db_error(path, e);
+    // An SQL error names the database, not the study file.
+    let db_path = conn
+        .path()
+        .map(std::path::PathBuf::from)
+        .unwrap_or_default();
+    let err = |e: rusqlite::Error| db_error(&db_path, e);
     let plan = plan(conn, path, study).map_err(err)?;
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)
