@@ -19,8 +19,11 @@
 -- New columns, after 0002's: error_runs (the runs' combined error), error_scale (the factor
 -- applied: 1 where no replica warned) and warned (how many replicas warned). fig4_segregation
 -- and fig5_mass_ratio read point_scalars, so their errors are scaled too; the profiles of
--- Figs. 1–3 are scaled below. The pair correlations, contact values and radial temperatures
--- (Figs. 7–9: 6 warned replica pairs in the paper) still combine the runs' own errors.
+-- Figs. 1–3 are scaled below. Every scalar is scaled by its own factor, the contact values
+-- and δm among them (χ_AA by 1.98 in the paper study, from 6 pairs; χ_BB and δm by 1). The
+-- factor is applied whatever the number of warned pairs it comes from: too wide an error from
+-- a few pairs is the safer mistake. pair_slabs, pair_correlation and radial_temperature, and
+-- Figs. 7–9 built on them (6 warned replica pairs in the paper), keep the runs' own errors.
 --   SELECT point, name, value, error, error_runs, error_scale FROM point_scalars
 --   WHERE study = 'paper' AND warned > 0 ORDER BY name, point;
 DROP VIEW point_scalars;

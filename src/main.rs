@@ -21,7 +21,7 @@ use std::process::ExitCode;
 )]
 struct Cli {
     /// The run database, for the commands that use one (default: $STUDY_DB, else study.db
-    /// here); run, bench, stress and worker use none.
+    /// here); run, bench, stress and worker use none and refuse it.
     #[arg(long, global = true, value_name = "PATH")]
     db: Option<PathBuf>,
     #[command(subcommand)]
@@ -287,13 +287,35 @@ fn main() -> ExitCode {
         )
         .init();
     let cli = Cli::parse();
-    let db = cli.db.unwrap_or_else(db::default_path);
-    match dispatch(cli.command, &db) {
+    let result = refuse_db_where_unused(&cli).and_then(|()| {
+        let db = cli.db.unwrap_or_else(db::default_path);
+        dispatch(cli.command, &db)
+    });
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
             eprintln!("error: {f}");
             ExitCode::from(f.exit_code() as u8)
         }
+    }
+}
+
+/// `--db` is global, so that `study --db PATH status` and `study status --db PATH` both work;
+/// the commands that use no database refuse it rather than ignore it.
+fn refuse_db_where_unused(cli: &Cli) -> Result<(), Failure> {
+    let command = match cli.command {
+        Command::Run { .. } => "run",
+        Command::Bench { .. } => "bench",
+        Command::Stress { .. } => "stress",
+        Command::Worker { .. } => "worker",
+        _ => return Ok(()),
+    };
+    match &cli.db {
+        Some(path) => Err(Failure::Input(format!(
+            "study {command} uses no database: --db {} would be ignored",
+            path.display()
+        ))),
+        None => Ok(()),
     }
 }
 

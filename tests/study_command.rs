@@ -74,119 +74,188 @@ fn on(db: &Path, args: &[&str]) -> std::process::Output {
 }
 
 /// Migration 0010 on `copy`, a database of 4 points × 2 replicas in which the second replica
-/// of the first point warned; `v` holds δ's (value, error) by point and replica. That
-/// replica's δ is moved by 5 errors, so the warned pair's z is large: the first point's δ
-/// error must be the runs' combined error times |z| of that pair (the study's only warned
-/// pair), and every other point's must be the runs' combined error, unscaled.
-fn point_error_is_scaled_where_a_run_warned(copy: &Path, v: &[(f64, f64)]) {
-    rusqlite::Connection::open(copy)
-        .unwrap()
-        .execute(
-            "UPDATE scalars SET value = value + 5 * error WHERE name = 'delta' AND run_id = \
-             (SELECT id FROM runs WHERE warnings > 0)",
-            [],
-        )
-        .unwrap();
-    let z0 = (v[0].0 - (v[1].0 + 5.0 * v[1].1)).abs() / (v[0].1.powi(2) + v[1].1.powi(2)).sqrt();
-    assert!(
-        z0 > 1.0,
-        "the warned pair's z {z0} must exceed 1 for the test to bite"
-    );
-    let got = query(
-        copy,
-        "SELECT error, error_runs, error_scale, warned FROM point_scalars \
-         WHERE study = 'tiny' AND name = 'delta' ORDER BY point",
-    );
-    let rows: Vec<Vec<f64>> = got
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
-        .collect();
-    assert_eq!(rows.len(), 4, "{got}");
-    for (k, row) in rows.iter().enumerate() {
-        let (e1, e2) = (v[2 * k].1, v[2 * k + 1].1);
-        let runs = (e1 * e1 + e2 * e2).sqrt() / 2.0;
-        let (scale, warned) = if k == 0 { (z0, 1.0) } else { (1.0, 0.0) };
+/// of the first point warned. One replica of the second point is marked as warned too, and
+/// each warned replica's δ is set so that its pair's z is known: the warned points' δ errors
+/// must be the runs' combined error times the rms of those z (pooled, not the largest nor a
+/// point's own), every other point's unscaled; and with z below 1, unscaled everywhere.
+/// Fig. 4 reads the scaled error, and its Z_A error carries Z_A's own factor.
+fn point_error_is_scaled_where_a_run_warned(copy: &Path) {
+    let conn = rusqlite::Connection::open(copy).unwrap();
+    conn.execute(
+        "UPDATE runs SET warnings = 1 WHERE id = (SELECT id FROM runs WHERE n_b > 0 \
+         AND warnings = 0 ORDER BY point, replica LIMIT 1 OFFSET 1)",
+        [],
+    )
+    .unwrap();
+    // Each point's replicas (run id, value, error, warned), in point and replica order.
+    let pairs = |name: &str| -> Vec<[(String, f64, f64, bool); 2]> {
+        let mut st = conn
+            .prepare(
+                "SELECT r.id, s.value, s.error, r.warnings > 0 FROM scalars s \
+                 JOIN runs r ON r.id = s.run_id WHERE s.name = ?1 ORDER BY r.point, r.replica",
+            )
+            .unwrap();
+        let rows: Vec<(String, f64, f64, bool)> = st
+            .query_map([name], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+        rows.chunks(2)
+            .map(|p| [p[0].clone(), p[1].clone()])
+            .collect()
+    };
+    let combined = |p: &[(String, f64, f64, bool); 2]| p[0].2.hypot(p[1].2) / 2.0;
+    for zs in [[3.0, 1.5], [0.5, 0.3]] {
+        // Set the warned replica's δ at z from its partner.
+        let mut k = 0;
+        for p in pairs("delta") {
+            let Some(w) = p.iter().position(|r| r.3) else {
+                continue;
+            };
+            let (warned, other) = (&p[w], &p[1 - w]);
+            let value = other.1 + zs[k] * warned.2.hypot(other.2);
+            conn.execute(
+                "UPDATE scalars SET value = ?1 WHERE name = 'delta' AND run_id = ?2",
+                rusqlite::params![value, warned.0],
+            )
+            .unwrap();
+            k += 1;
+        }
+        assert_eq!(k, 2, "two warned points");
+        let scale = ((zs[0] * zs[0] + zs[1] * zs[1]) / 2.0).sqrt().max(1.0);
+        let got = query(
+            copy,
+            "SELECT error, error_runs, error_scale, warned FROM point_scalars \
+             WHERE study = 'tiny' AND name = 'delta' ORDER BY point",
+        );
+        let rows: Vec<Vec<f64>> = got
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), 4, "{got}");
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b;
-        assert!(close(row[1], runs), "point {k}: error_runs {got}");
-        assert!(close(row[2], scale), "point {k}: error_scale {got}");
-        assert!(close(row[0], runs * scale), "point {k}: error {got}");
-        assert_eq!(row[3], warned, "point {k}: warned {got}");
+        for (row, p) in rows.iter().zip(pairs("delta")) {
+            let warned = p.iter().filter(|r| r.3).count();
+            let want = if warned > 0 { scale } else { 1.0 };
+            assert!(close(row[1], combined(&p)), "z {zs:?}: error_runs {got}");
+            assert!(close(row[2], want), "z {zs:?}: error_scale {want} {got}");
+            assert!(close(row[0], combined(&p) * want), "z {zs:?}: error {got}");
+            assert_eq!(row[3], warned as f64, "z {zs:?}: warned {got}");
+        }
+        // Fig. 4 reads them: δ's scaled error, and Z_A's with Z_A's own factor, by hand.
+        let z_a = pairs("z_a");
+        let z2: Vec<f64> = z_a
+            .iter()
+            .filter(|p| p[0].3 || p[1].3)
+            .map(|p| (p[0].1 - p[1].1).powi(2) / (p[0].2.powi(2) + p[1].2.powi(2)))
+            .collect();
+        let z_a_scale = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt().max(1.0);
+        let fig4 = query(
+            copy,
+            "SELECT delta_err, z_a_err FROM fig4_segregation WHERE study = 'tiny' ORDER BY point",
+        );
+        for ((line, row), p) in fig4.lines().skip(1).zip(&rows).zip(&z_a) {
+            let (d, z) = line.split_once(',').unwrap();
+            let (d, z): (f64, f64) = (d.parse().unwrap(), z.parse().unwrap());
+            let f = if p[0].3 || p[1].3 { z_a_scale } else { 1.0 };
+            assert!(close(d, row[0]), "{fig4}");
+            assert!(close(z, combined(p) * f), "{fig4}: z_a factor {f}");
+        }
     }
-    // The figure view reads the scaled error.
-    let fig4 = query(
-        copy,
-        "SELECT delta_err FROM fig4_segregation WHERE study = 'tiny' ORDER BY point LIMIT 1",
-    );
-    let delta_err: f64 = fig4.lines().nth(1).unwrap().parse().unwrap();
-    assert!(
-        (delta_err - rows[0][0]).abs() <= 1e-12 * rows[0][0],
-        "{fig4}"
-    );
 }
 
-/// Migration 0010's profiles on `copy` (as in [`point_error_is_scaled_where_a_run_warned`]):
-/// the warned run's n_A profile is moved by 5 errors in every bin, so the warned pair's rms z
-/// over bins, by hand, is above 1; Fig. 1's n_A error must be the replicas' combined error
-/// times that rms z in the first point's bins, and unscaled elsewhere.
+/// Migration 0010's profiles on `copy` (after [`point_error_is_scaled_where_a_run_warned`]:
+/// one replica warned at each of two points). The warned run's n_A profile is moved by 5
+/// errors in every bin, so that n_A's rms z over the warned points' bins is above 1. For every
+/// quantity, by hand from the profiles: the rms z of the warned points' bins pooled over all
+/// points, and each bin's combined error, times that factor (when above 1) at a warned point;
+/// the error columns of Figs. 1–3 must be those.
 fn profile_error_is_scaled_where_a_run_warned(copy: &Path) {
     rusqlite::Connection::open(copy)
         .unwrap()
         .execute(
             "UPDATE profiles SET density_a = density_a + 5 * density_a_err \
-             WHERE run_id = (SELECT id FROM runs WHERE warnings > 0)",
+             WHERE run_id = (SELECT id FROM runs WHERE warnings > 0 ORDER BY point LIMIT 1)",
             [],
         )
         .unwrap();
-    // Every run's bins: point, z, value, error, whether any replica of the point warned.
-    let bins = query(
-        copy,
-        "SELECT r.point, p.z, p.density_a, p.density_a_err, \
-         (SELECT max(o.warnings > 0) FROM runs o WHERE o.point = r.point) \
-         FROM profiles p JOIN runs r ON r.id = p.run_id WHERE r.n_b > 0 \
-         ORDER BY r.point, p.z, r.replica",
-    );
-    let rows: Vec<Vec<String>> = bins
+    // A NULL is an empty CSV field, written `""`.
+    let opt = |s: &str| (!s.is_empty() && s != "\"\"").then(|| s.parse::<f64>().unwrap());
+    for (column, view, filter) in [
+        ("density_a", "fig1_density", "d.n_b > 0"),
+        ("density_b", "fig1_density", "d.n_b > 0"),
+        ("temperature_a", "fig2_temperature", "1"),
+        ("temperature_b", "fig2_temperature", "1"),
+        ("ratio", "fig3_temperature_ratio", "p.ratio IS NOT NULL"),
+    ] {
+        // Every run's bins: point, z, value, error, whether any replica of the point warned.
+        let bins = query(
+            copy,
+            &format!(
+                "SELECT r.point, p.z, p.{column}, p.{column}_err, \
+                 (SELECT max(o.warnings > 0) FROM runs o WHERE o.point = r.point), \
+                 {filter} FROM profiles p JOIN runs r ON r.id = p.run_id JOIN runs d \
+                 ON d.id = r.id ORDER BY r.point, p.z, r.replica"
+            ),
+        );
+        let rows: Vec<Vec<String>> = bins
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        let mut z2 = Vec::new();
+        let mut expected = Vec::new();
+        // One bin of one point: both replicas' rows, or one where the other's profile ends.
+        for bin in rows.chunk_by(|a, b| a[0] == b[0] && a[1] == b[1]) {
+            let warned = bin[0][4] == "1";
+            let known: Vec<(f64, f64)> = bin
+                .iter()
+                .filter_map(|r| Some((opt(&r[2])?, opt(&r[3])?)))
+                .collect();
+            if let [(v1, e1), (v2, e2)] = known[..]
+                && warned
+                && e1 > 0.0
+                && e2 > 0.0
+            {
+                z2.push((v1 - v2).powi(2) / (e1 * e1 + e2 * e2));
+            }
+            if bin.iter().any(|r| r[5] == "1") {
+                let combined = (!known.is_empty()).then(|| {
+                    known.iter().map(|(_, e)| e * e).sum::<f64>().sqrt() / known.len() as f64
+                });
+                expected.push((combined, warned));
+            }
+        }
+        let scale = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt();
+        if column == "density_a" {
+            assert!(
+                scale > 1.0,
+                "n_A's warned rms z {scale} must exceed 1 to bite"
+            );
+        }
+        let got: Vec<Option<f64>> = query(
+            copy,
+            &format!("SELECT {column}_err FROM {view} WHERE study = 'tiny' ORDER BY point, z"),
+        )
         .lines()
         .skip(1)
-        .map(|l| l.split(',').map(str::to_string).collect())
+        .map(opt)
         .collect();
-    let num = |s: &str| s.parse::<f64>().unwrap();
-    let mut z2 = Vec::new();
-    let mut expected = Vec::new();
-    // One bin of one point: both replicas' rows, or one where the other's profile ends lower.
-    for bin in rows.chunk_by(|a, b| a[0] == b[0] && a[1] == b[1]) {
-        let errors: Vec<f64> = bin.iter().map(|r| num(&r[3])).collect();
-        let warned = bin[0][4] == "1";
-        if let [e1, e2] = errors[..]
-            && warned
-            && e1 > 0.0
-            && e2 > 0.0
-        {
-            z2.push((num(&bin[0][2]) - num(&bin[1][2])).powi(2) / (e1 * e1 + e2 * e2));
+        assert_eq!(got.len(), expected.len(), "{column}");
+        assert!(expected.iter().any(|e| e.1) && expected.iter().any(|e| !e.1));
+        for (g, (runs, warned)) in got.iter().zip(&expected) {
+            let want = runs.map(|r| if *warned { r * scale.max(1.0) } else { r });
+            match (g, want) {
+                (Some(g), Some(w)) => {
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w,
+                        "{column}: {g} against {w} ({warned})"
+                    )
+                }
+                (g, w) => assert_eq!(*g, w, "{column}"),
+            }
         }
-        let combined = errors.iter().map(|e| e * e).sum::<f64>().sqrt() / errors.len() as f64;
-        expected.push((combined, warned));
-    }
-    let scale = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt();
-    assert!(
-        scale > 1.0,
-        "the warned bins' rms z {scale} must exceed 1 for the test to bite"
-    );
-    let fig1 = query(
-        copy,
-        "SELECT density_a_err FROM fig1_density WHERE study = 'tiny' ORDER BY point, z",
-    );
-    let got: Vec<f64> = fig1.lines().skip(1).map(num).collect();
-    assert_eq!(got.len(), expected.len(), "{fig1}");
-    let scaled = expected.iter().filter(|(_, w)| *w).count();
-    assert!(scaled > 0 && scaled < expected.len());
-    for (g, (runs, warned)) in got.iter().zip(&expected) {
-        let want = if *warned { runs * scale } else { *runs };
-        assert!(
-            (g - want).abs() <= 1e-9 * want,
-            "{g} against {want} (warned: {warned})"
-        );
     }
 }
 
@@ -344,7 +413,7 @@ fn submit_then_status_then_query() {
         (rows[1].2 - z2[0].sqrt()).abs() <= 1e-9 * z2[0].sqrt(),
         "{split}"
     );
-    point_error_is_scaled_where_a_run_warned(&copy, &v);
+    point_error_is_scaled_where_a_run_warned(&copy);
     profile_error_is_scaled_where_a_run_warned(&copy);
     // Every observable table is filled, and every figure view answers.
     for table in [
@@ -922,9 +991,15 @@ fn runs_dropped_from_the_file_are_orphaned_not_deleted() {
         .unwrap();
     assert!(dry.status.success());
     warned(&dry);
+    let said = String::from_utf8_lossy(&dry.stderr);
+    assert!(
+        said.contains("it would become") && said.contains("would be orphaned"),
+        "{said}"
+    );
     let out = submit(&d, &b, &db);
     assert!(out.status.success());
     warned(&out);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("it is now"));
     // The same file edited in place is not: b.toml again, with other text.
     let edited = format!("# edited\n{fewer}");
     let again = submit(&d, &d.write("b.toml", &edited), &db);
@@ -1004,6 +1079,11 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
             good.replace("width = 10.0", "width = -10.0"),
             "base.system.width",
         ),
+        (
+            "duration not whole sample intervals",
+            tiny(20.5),
+            "not a whole number of run.sample_interval",
+        ),
     ] {
         let file = d.write(&format!("{}.toml", name.replace(' ', "_")), &text);
         let out = study()
@@ -1067,6 +1147,20 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("read-only"));
+    // The commands without a database refuse --db rather than ignore it, before running.
+    for args in [
+        vec!["run", "spec.toml"],
+        vec!["bench", "--quick"],
+        vec!["stress"],
+    ] {
+        let out = study().arg("--db").arg(&db).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("study {} uses no database", args[0])),
+            "{args:?}: {err}"
+        );
+    }
 }
 
 #[test]

@@ -568,16 +568,19 @@ impl RunSpec {
         }
         // A run measures a whole number of intervals; any other duration would be rounded
         // and the run would measure a different time than it records.
-        let intervals = (r.duration / r.sample_interval).round();
-        if (intervals * r.sample_interval - r.duration).abs() > 1e-9 * r.duration {
+        let intervals = r.duration / r.sample_interval;
+        if (intervals.round() * r.sample_interval - r.duration).abs() > 1e-9 * r.duration {
+            // The neighbours as the user would write them (3 × 0.1 prints as 0.3).
+            let tidy = |n: f64| (n * r.sample_interval * 1e9).round() / 1e9;
             return Err(err(
                 "run.duration",
                 format!(
-                    "{} is not a whole number of run.sample_interval = {} (the nearest are {} and {})",
+                    "{} is not a whole number of run.sample_interval = {} (the nearest are {} and \
+                     {})",
                     r.duration,
                     r.sample_interval,
-                    (r.duration / r.sample_interval).floor() * r.sample_interval,
-                    (r.duration / r.sample_interval).ceil() * r.sample_interval
+                    tidy(intervals.floor()),
+                    tidy(intervals.ceil())
                 ),
             ));
         }
@@ -981,6 +984,9 @@ mod tests {
         let e =
             RunSpec::from_toml_str("[run]\nduration = 10.4\nsample_interval = 1.0").unwrap_err();
         assert!(e.to_string().contains("the nearest are 10 and 11"), "{e}");
+        let e =
+            RunSpec::from_toml_str("[run]\nduration = 0.35\nsample_interval = 0.1").unwrap_err();
+        assert!(e.to_string().contains("the nearest are 0.3 and 0.4"), "{e}");
         // 3 × 0.1 is not exactly 0.3 in floating point: the check allows for that.
         RunSpec::from_toml_str("[run]\nduration = 0.3\nsample_interval = 0.1").unwrap();
         RunSpec::from_toml_str("[run]\nduration = 20000.0\nsample_interval = 0.5").unwrap();

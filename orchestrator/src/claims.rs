@@ -210,8 +210,11 @@ pub const CLAIMS: &[Claim] = &[
     Claim {
         figure: "4",
         paper: "δ increases with N_B at each α_B",
-        sql: "SELECT alpha_b, n_b, delta, delta_err FROM fig4_segregation WHERE study = ?1
-              AND alpha_a = 1 AND mass_ratio = 1 AND n_total = 680 ORDER BY alpha_b, n_b",
+        // Points of one (α_B, N_B) that differ only in what they measure (Figs. 4 and 8 both
+        // have N_B = 120 at α_B = 0.2 and 0.5) are one state: averaged, not a step.
+        sql: "SELECT alpha_b, n_b, avg(delta), sqrt(sum(delta_err * delta_err)) / count(*)
+              FROM fig4_segregation WHERE study = ?1 AND alpha_a = 1 AND mass_ratio = 1
+              AND n_total = 680 GROUP BY alpha_b, n_b ORDER BY alpha_b, n_b",
         judge: |rows| {
             let r = full(rows);
             if r.len() < 2 {
@@ -571,23 +574,28 @@ fn honesty_caveat(study: &str, rows: &[Consistency]) -> Option<String> {
     let (quiet, warned) = (loose(false), loose(true));
     let mut parts = Vec::new();
     if !quiet.is_empty() {
-        parts.push(format!("In runs without warnings: {}.", list(&quiet)));
+        parts.push(format!(
+            "In runs without warnings: {}; a verdict \"beyond 2σ\" on these holds beyond \
+             2/rms z honest σ.",
+            list(&quiet)
+        ));
     }
     if !warned.is_empty() {
         parts.push(format!(
             "At the points where a run warned (runs.warnings: a solid layer or a busy collapse \
-             remedy): {}; there point_scalars and Figs. 4 and 5 multiply the errors by these \
-             factors (point_scalars.error_scale) and Figs. 1–3 by the profiles' own \
-             (profile_error_scale); the pair correlations and contact values do not.",
+             remedy): {}; there the errors of every scalar in point_scalars (Figs. 4 and 5, and \
+             the values read from it) and of the profiles of Figs. 1–3 are already multiplied \
+             by the study's factor for each (point_scalars.error_scale, profile_error_scale), \
+             so their verdicts need no discount; pair_slabs and Figs. 7–9 keep the runs' own \
+             errors.",
             list(&warned)
         ));
     }
     (!parts.is_empty()).then(|| {
         format!(
-            "Error bars: where the replicas disagree by more than their errors allow (rms z \
-             between replicas, below), a verdict \"beyond 2σ\" holds beyond 2/rms z honest σ. \
-             {} (study query \"SELECT * FROM replica_consistency_by_warnings WHERE study = \
-             '{study}'\")",
+            "Error bars, where the replicas disagree by more than their errors allow (rms z \
+             between replicas, 1 if a run's error is right; below): {} (study query \"SELECT * \
+             FROM replica_consistency_by_warnings WHERE study = '{study}'\")",
             parts.join(" ")
         )
     })
@@ -627,13 +635,16 @@ mod tests {
         )
         .expect("a caveat");
         assert!(
-            line.contains("In runs without warnings: density_max_z 1.37 (60 pairs). At the"),
+            line.contains(
+                "In runs without warnings: density_max_z 1.37 (60 pairs); a verdict \"beyond 2σ\" \
+                 on these holds beyond 2/rms z honest σ. At the"
+            ),
             "{line}"
         );
         assert!(
             line.contains(
-                "collapse remedy): temperature_b 2.18 (18 pairs), z_b 1.58 (18 pairs); there \
-                 point_scalars"
+                "collapse remedy): temperature_b 2.18 (18 pairs), z_b 1.58 (18 pairs); there the \
+                 errors of every scalar in point_scalars"
             ),
             "{line}"
         );

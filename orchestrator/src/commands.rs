@@ -83,8 +83,8 @@ fn submit_study(
     }
     let mut conn = db::open(db_path)?;
     let reclaimed = db::reclaim_stale(&mut conn, db::STALE_S).map_err(sql_err(db_path))?;
-    let plan = db::record_study(&mut conn, file, study)?;
-    if let Some(warning) = plan.other_file_warning(study, file) {
+    let plan = db::record_study(&mut conn, db_path, file, study)?;
+    if let Some(warning) = plan.other_file_warning(study, file, false) {
         eprintln!("{warning}");
     }
     if !opts.quiet {
@@ -167,7 +167,7 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
     let plan = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
         let plan = db::plan(&conn, file, study).map_err(sql_err(db_path))?;
-        if let Some(warning) = plan.other_file_warning(study, file) {
+        if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");
         }
         for id in &plan.extend {

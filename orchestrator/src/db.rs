@@ -286,14 +286,20 @@ pub struct SubmitPlan {
 }
 
 impl SubmitPlan {
-    /// The warning for a study last submitted from another file with other text, if it was.
-    pub fn other_file_warning(&self, study: &Study, file: &Path) -> Option<String> {
+    /// The warning for a study last submitted from another file with other text, if it was;
+    /// a dry run says what submitting would do.
+    pub fn other_file_warning(&self, study: &Study, file: &Path, dry_run: bool) -> Option<String> {
         let name = &study.header.name;
+        let (is, are, runs) = if dry_run {
+            ("would become", "would be", "would run")
+        } else {
+            ("is now", "are", "runs")
+        };
         self.other_file.as_ref().map(|other| {
             format!(
-                "warning: study {name} was last submitted from {other}, with other text; it is \
-                 now {}'s (two files with the same [study] name share one study: its runs not \
-                 in this file are orphaned, and `study resume {name}` runs this file)",
+                "warning: study {name} was last submitted from {other}, with other text; it \
+                 {is} {}'s (two files with the same [study] name share one study: its runs not \
+                 in this file {are} orphaned, and `study resume {name}` {runs} this file)",
                 file.display()
             )
         })
@@ -366,15 +372,12 @@ fn other_file(conn: &Connection, file: &Path, study: &Study) -> rusqlite::Result
 /// marked inactive (orphaned), never deleted. One transaction.
 pub fn record_study(
     conn: &mut Connection,
+    db_path: &Path,
     path: &Path,
     study: &Study,
 ) -> Result<SubmitPlan, Failure> {
     // An SQL error names the database, not the study file.
-    let db_path = conn
-        .path()
-        .map(std::path::PathBuf::from)
-        .unwrap_or_default();
-    let err = |e: rusqlite::Error| db_error(&db_path, e);
+    let err = |e: rusqlite::Error| db_error(db_path, e);
     let plan = plan(conn, path, study).map_err(err)?;
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)

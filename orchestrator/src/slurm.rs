@@ -184,7 +184,7 @@ pub fn dry_run(
     let ids: Vec<String> = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
         let plan = db::plan(&conn, file, study).map_err(err)?;
-        if let Some(warning) = plan.other_file_warning(study, file) {
+        if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");
         }
         let mut state = conn
