@@ -1238,14 +1238,32 @@ impl Analysis {
     }
 }
 
-/// M · var(x̄_M) / σ² for a stationary series with autocorrelation ρ_k = λ^k,
-/// λ = e^{−1/τ} (τ in samples), x̄_M the mean of M consecutive samples:
-/// (1 + λ)/(1 − λ) − 2λ(1 − λ^M) / (M (1 − λ)²). It grows from 1 (M = 1) to
-/// 2τ_int = (1 + λ)/(1 − λ) (M → ∞).
-fn exponential_block_factor(m: f64, tau: f64) -> f64 {
-    let lambda = (-1.0 / tau).exp();
-    let one_minus = -(-1.0 / tau).exp_m1();
-    (1.0 + lambda) / one_minus - 2.0 * lambda * -(-m / tau).exp_m1() / (m * one_minus.powi(2))
+/// An exponential autocorrelation ρ_k = λ^k, λ = e^{−1/τ} (τ in samples), with λ and 1 − λ
+/// computed once for all the block sizes a fit evaluates at this τ.
+#[derive(Debug, Clone, Copy)]
+struct ExponentialCorrelation {
+    tau: f64,
+    lambda: f64,
+    one_minus_lambda: f64,
+}
+
+impl ExponentialCorrelation {
+    fn new(tau: f64) -> ExponentialCorrelation {
+        ExponentialCorrelation {
+            tau,
+            lambda: (-1.0 / tau).exp(),
+            one_minus_lambda: -(-1.0 / tau).exp_m1(),
+        }
+    }
+
+    /// M · var(x̄_M) / σ² for x̄_M the mean of M consecutive samples:
+    /// (1 + λ)/(1 − λ) − 2λ(1 − λ^M) / (M (1 − λ)²). It grows from 1 (M = 1) to
+    /// 2τ_int = (1 + λ)/(1 − λ) (M → ∞).
+    fn block_factor(&self, m: f64) -> f64 {
+        let (lambda, one_minus) = (self.lambda, self.one_minus_lambda);
+        (1.0 + lambda) / one_minus
+            - 2.0 * lambda * -(-m / self.tau).exp_m1() / (m * one_minus.powi(2))
+    }
 }
 
 /// Extrapolates the blocking curve to infinitely long blocks by fitting the expected
@@ -1263,55 +1281,63 @@ fn exponential_extrapolation(levels: &[BlockingLevel], n_samples: f64) -> Option
     }
     let weight_sum: f64 = fit.iter().map(|l| l.n_blocks as f64 - 1.0).sum();
     // For a given τ: the expected error² of each level relative to the true variance of the
-    // mean, k_j; the amplitude A (that variance) as the weighted mean of error_j²/k_j; and
-    // the misfit Σ (n_j − 1)/2 · (error_j²/(A k_j) − 1)², each error_j² having a relative
-    // variance of about 2/(n_j − 1).
-    let misfit = |tau: f64| {
-        let whole = exponential_block_factor(n_samples, tau) / n_samples;
-        let k: Vec<f64> = fit
-            .iter()
+    // mean, k_j (they depend only on the levels' block sizes and counts, not on the data);
+    // the amplitude A (that variance) as the weighted mean of error_j²/k_j; and the misfit
+    // Σ (n_j − 1)/2 · (error_j²/(A k_j) − 1)², each error_j² having a relative variance of
+    // about 2/(n_j − 1).
+    let level_factors = |tau: f64| -> Vec<f64> {
+        let rho = ExponentialCorrelation::new(tau);
+        let whole = rho.block_factor(n_samples) / n_samples;
+        fit.iter()
             .map(|l| {
                 let (m, n) = (l.block_size as f64, l.n_blocks as f64);
-                (exponential_block_factor(m, tau) / m
-                    - exponential_block_factor(n * m, tau) / (n * m))
-                    / ((n - 1.0) * whole)
+                (rho.block_factor(m) / m - rho.block_factor(n * m) / (n * m)) / ((n - 1.0) * whole)
             })
-            .collect();
+            .collect()
+    };
+    let misfit = |k: &[f64]| {
         let amplitude = fit
             .iter()
-            .zip(&k)
+            .zip(k)
             .map(|(l, k)| (l.n_blocks as f64 - 1.0) * l.error.powi(2) / k)
             .sum::<f64>()
             / weight_sum;
         let chi2 = fit
             .iter()
-            .zip(&k)
+            .zip(k)
             .map(|(l, k)| {
                 0.5 * (l.n_blocks as f64 - 1.0) * (l.error.powi(2) / (amplitude * k) - 1.0).powi(2)
             })
             .sum::<f64>();
         (chi2, amplitude)
     };
-    // A grid in log τ from a twentieth of a sample to the bound, then a finer one around
-    // the best point.
-    let bound = n_samples / 4.0;
-    let search = |best: &mut (f64, f64, f64), from: f64, to: f64, factor: f64| {
-        let mut tau = from;
-        while tau <= to * (1.0 + 1e-12) {
-            let (chi2, amplitude) = misfit(tau);
-            if chi2 < best.0 && amplitude.is_finite() {
-                *best = (chi2, amplitude, tau);
-            }
-            tau *= factor;
+    let consider = |best: &mut (f64, f64, f64), tau: f64, k: &[f64]| {
+        let (chi2, amplitude) = misfit(k);
+        if chi2 < best.0 && amplitude.is_finite() {
+            *best = (chi2, amplitude, tau);
         }
     };
+    // A grid in log τ from a twentieth of a sample to the bound (its factors shared by every
+    // component of a series, see `coarse_factors`), then a finer one around the best point.
+    let bound = n_samples / 4.0;
+    let shape = fit.iter().map(|l| (l.block_size, l.n_blocks)).collect();
+    let coarse_grid = coarse_factors(n_samples, shape, || {
+        log_grid(0.05, bound, 1.1)
+            .into_iter()
+            .map(|tau| (tau, level_factors(tau)))
+            .collect()
+    });
     let mut best = (f64::MAX, 0.0, 0.0);
-    search(&mut best, 0.05, bound, 1.1);
+    for (tau, k) in coarse_grid.iter() {
+        consider(&mut best, *tau, k);
+    }
     let coarse = best.2;
     if coarse > 0.0 {
-        search(&mut best, coarse / 1.1, (coarse * 1.1).min(bound), 1.01);
+        for tau in log_grid(coarse / 1.1, (coarse * 1.1).min(bound), 1.01) {
+            consider(&mut best, tau, &level_factors(tau));
+        }
     }
-    let (white_chi2, white_amplitude) = misfit(0.05);
+    let (white_chi2, white_amplitude) = misfit(&level_factors(0.05));
     let (amplitude, tau) = if white_chi2 - best.0 >= MIN_FIT_IMPROVEMENT {
         (best.1, best.2)
     } else {
@@ -1322,6 +1348,56 @@ fn exponential_extrapolation(levels: &[BlockingLevel], n_samples: f64) -> Option
     }
     Some((amplitude.sqrt(), tau * 1.1 > bound))
 }
+
+/// τ from `from` to `to` (inclusive, to rounding) in steps of `factor`.
+fn log_grid(from: f64, to: f64, factor: f64) -> Vec<f64> {
+    let mut taus = Vec::new();
+    let mut tau = from;
+    while tau <= to * (1.0 + 1e-12) {
+        taus.push(tau);
+        tau *= factor;
+    }
+    taus
+}
+
+/// The coarse grid of [`exponential_extrapolation`] with its level factors k_j at each τ.
+type CoarseFactors = Vec<(f64, Vec<f64>)>;
+
+/// Levels' (block size, block count) and the sample count: all the factors depend on.
+type FitShape = (u64, Vec<(u64, usize)>);
+
+thread_local! {
+    /// The coarse grids last computed, by the shape of the fit. Every component of a series
+    /// (the thousands of bins of a pair histogram) has the same levels, so one grid of
+    /// transcendental factors serves them all; the values are those computed afresh.
+    static COARSE_FACTORS: std::cell::RefCell<Vec<(FitShape, std::rc::Rc<CoarseFactors>)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The coarse grid for this shape: from the cache, else computed by `compute` and kept
+/// (the last [`COARSE_CACHE`] shapes: a series and its jackknife's pseudo-values).
+fn coarse_factors(
+    n_samples: f64,
+    levels: Vec<(u64, usize)>,
+    compute: impl FnOnce() -> CoarseFactors,
+) -> std::rc::Rc<CoarseFactors> {
+    let key = (n_samples.to_bits(), levels);
+    COARSE_FACTORS.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        if let Some((_, grid)) = cache.iter().find(|(k, _)| *k == key) {
+            return grid.clone();
+        }
+        let grid = std::rc::Rc::new(compute());
+        if cache.len() >= COARSE_CACHE {
+            cache.remove(0);
+        }
+        cache.push((key, grid.clone()));
+        grid
+    })
+}
+
+/// Shapes kept by [`coarse_factors`].
+const COARSE_CACHE: usize = 16;
 
 impl Estimate {
     /// `Some(self)` if every number is finite.
@@ -1792,6 +1868,31 @@ mod tests {
                 "tau {tau} vs {tau_exact}"
             );
         }
+    }
+
+    /// The coarse grid's factors come from a cache shared by the components of a series:
+    /// the estimates must be those of a thread whose cache starts empty, whatever order
+    /// the components are asked in.
+    #[test]
+    fn the_cached_fit_factors_change_no_estimate() {
+        let mut s = BlockSeries::new(2, 512);
+        let (mut slow, mut fast) = (Ar1::new(0.95, 7), Ar1::new(0.3, 8));
+        for _ in 0..1 << 14 {
+            s.push(&[slow.next(), fast.next()]);
+        }
+        let fresh = |s: BlockSeries, c: usize| std::thread::spawn(move || s.estimate(c)).join();
+        let (e0, e1) = (s.estimate(0).unwrap(), s.estimate(1).unwrap());
+        assert_eq!(s.estimate(0), Some(e0));
+        assert_eq!(fresh(s.clone(), 1).unwrap(), Some(e1));
+        assert_eq!(fresh(s.clone(), 0).unwrap(), Some(e0));
+        assert!(e0.error > 2.0 * e1.error, "{e0:?} {e1:?}");
+        // Another length after this one, in the same thread: its own factors, not these.
+        let mut t = BlockSeries::new(1, 512);
+        for _ in 0..3 << 12 {
+            t.push(&[slow.next()]);
+        }
+        let here = t.estimate(0);
+        assert_eq!(fresh(t, 0).unwrap(), here);
     }
 
     #[test]
