@@ -183,8 +183,8 @@ fn profile_error_is_scaled_where_a_run_warned(copy: &Path) {
     // A NULL is an empty CSV field, written `""`.
     let opt = |s: &str| (!s.is_empty() && s != "\"\"").then(|| s.parse::<f64>().unwrap());
     for (column, view, filter) in [
-        ("density_a", "fig1_density", "d.n_b > 0"),
-        ("density_b", "fig1_density", "d.n_b > 0"),
+        ("density_a", "fig1_density", "r.n_b > 0"),
+        ("density_b", "fig1_density", "r.n_b > 0"),
         ("temperature_a", "fig2_temperature", "1"),
         ("temperature_b", "fig2_temperature", "1"),
         ("ratio", "fig3_temperature_ratio", "p.ratio IS NOT NULL"),
@@ -195,8 +195,8 @@ fn profile_error_is_scaled_where_a_run_warned(copy: &Path) {
             &format!(
                 "SELECT r.point, p.z, p.{column}, p.{column}_err, \
                  (SELECT max(o.warnings > 0) FROM runs o WHERE o.point = r.point), \
-                 {filter} FROM profiles p JOIN runs r ON r.id = p.run_id JOIN runs d \
-                 ON d.id = r.id ORDER BY r.point, p.z, r.replica"
+                 {filter} FROM profiles p JOIN runs r ON r.id = p.run_id \
+                 ORDER BY r.point, p.z, r.replica"
             ),
         );
         let rows: Vec<Vec<String>> = bins

@@ -373,18 +373,18 @@ fn other_file(conn: &Connection, file: &Path, study: &Study) -> rusqlite::Result
 pub fn record_study(
     conn: &mut Connection,
     db_path: &Path,
-    path: &Path,
+    file: &Path,
     study: &Study,
 ) -> Result<SubmitPlan, Failure> {
     // An SQL error names the database, not the study file.
     let err = |e: rusqlite::Error| db_error(db_path, e);
-    let plan = plan(conn, path, study).map_err(err)?;
+    let plan = plan(conn, file, study).map_err(err)?;
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)
         .map_err(err)?;
     let h = &study.header;
     // The file as an absolute path, so that a submit from another directory is recognised.
-    let file_path = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let file_path = std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf());
     tx.execute(
         "INSERT INTO studies (name, description, file_path, file_text, seed, replicas, submitted, cancel_requested)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, 0)
