@@ -53,7 +53,7 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
 pub const APPLICATION_ID: i32 = 0x5647_5231;
 
 /// The migrations, in order.
-pub const MIGRATIONS: [(&str, &str); 10] = [
+pub const MIGRATIONS: [(&str, &str); 11] = [
     ("0001_runs", include_str!("../../migrations/0001_runs.sql")),
     (
         "0002_figure_views",
@@ -90,6 +90,10 @@ pub const MIGRATIONS: [(&str, &str); 10] = [
     (
         "0010_point_error_scale",
         include_str!("../../migrations/0010_point_error_scale.sql"),
+    ),
+    (
+        "0011_resume_time",
+        include_str!("../../migrations/0011_resume_time.sql"),
     ),
 ];
 
@@ -466,7 +470,8 @@ fn insert_run(tx: &rusqlite::Transaction, r: &PlannedRun) -> rusqlite::Result<()
 
 /// Runs of the local backend in state `running` whose orchestrator is gone (a dead pid on
 /// this host) or whose heartbeat is older than `stale_s` go back to pending; their attempt is
-/// closed as `reclaimed`. Returns how many. (Runs held by Slurm are the Slurm backend's:
+/// closed as `reclaimed`, and their `simulated_time` goes back to their `resume_time` (the
+/// last checkpoint heard of). Returns how many. (Runs held by Slurm are the Slurm backend's:
 /// `study collect` decides about them from the queue.)
 pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<usize> {
     let me = host();
@@ -495,7 +500,9 @@ pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<us
     };
     for id in &stale {
         tx.execute(
-            "UPDATE runs SET state = 'pending', pid = NULL, owner_pid = NULL WHERE id = ?1",
+            "UPDATE runs SET state = 'pending', pid = NULL, owner_pid = NULL,
+                 simulated_time = coalesce(resume_time, simulated_time)
+             WHERE id = ?1",
             [id],
         )?;
         tx.execute(
@@ -622,7 +629,8 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
     let t = now();
     let changed = tx.execute(
         "UPDATE runs SET state = 'running', backend = 'local', attempts = attempts + 1, host = ?2,
-             owner_pid = ?3, pid = NULL, heartbeat = ?4, started = ?4, last_error = NULL
+             owner_pid = ?3, pid = NULL, heartbeat = ?4, started = ?4, last_error = NULL,
+             resume_time = coalesce(simulated_time, 0)
          WHERE id = ?1 AND state = 'pending'",
         params![id, host(), owner_pid, t],
     )?;
@@ -651,18 +659,22 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
     }))
 }
 
-/// Progress of a running run: heartbeat, worker pid, simulated time.
+/// Progress of a running run: heartbeat, worker pid, simulated time, and the simulated time
+/// its next attempt would start from (`resume_time`, migrations/0011), where the worker has
+/// said.
 pub fn heartbeat(
     conn: &Connection,
     claim: (&str, i64),
     pid: Option<u32>,
     t: f64,
+    resume_from: Option<f64>,
 ) -> rusqlite::Result<()> {
     let (id, row) = claim;
     conn.execute(
-        "UPDATE runs SET heartbeat = ?2, pid = coalesce(?3, pid), simulated_time = ?4
+        "UPDATE runs SET heartbeat = ?2, pid = coalesce(?3, pid), simulated_time = ?4,
+             resume_time = coalesce(?5, resume_time)
          WHERE id = ?1 AND state = 'running'",
-        params![id, now(), pid, t],
+        params![id, now(), pid, t, resume_from],
     )?;
     conn.execute(
         "UPDATE attempts SET pid = coalesce(?3, pid) WHERE run_id = ?1 AND attempt = ?2",
@@ -688,19 +700,40 @@ pub enum Ending<'a> {
     Failed { error: &'a str, max_attempts: i64 },
 }
 
-/// Records the end of an unsuccessful attempt.
+/// How an attempt that produced no results ended, and where the run's next attempt starts:
+/// the simulated time of the last checkpoint the worker reported, or of the one it resumed
+/// from (`None` if it said neither, e.g. it never started; the database's `resume_time`
+/// is kept then).
+pub struct Ended<'a> {
+    pub ending: Ending<'a>,
+    pub resume_from: Option<f64>,
+}
+
+/// Records the end of an unsuccessful attempt. The run's `simulated_time` goes back to where
+/// its next attempt starts (the heartbeats had it at the worker's progress, up to one
+/// `checkpoint_every` further).
 pub fn end_attempt(
     conn: &mut Connection,
     id: &str,
     claim: Claim,
-    ending: Ending,
+    ended: Ended,
 ) -> rusqlite::Result<()> {
     let Claim {
         attempt,
         row,
         owner_pid,
     } = claim;
+    let Ended {
+        ending,
+        resume_from,
+    } = ended;
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
+    tx.execute(
+        "UPDATE runs SET resume_time = coalesce(?3, resume_time),
+             simulated_time = coalesce(?3, resume_time, simulated_time)
+         WHERE id = ?1 AND state = 'running' AND owner_pid = ?2",
+        params![id, owner_pid, resume_from],
+    )?;
     match ending {
         Ending::Interrupted => {
             tx.execute(

@@ -8,7 +8,7 @@
 //! every attempt would) is not; a killed orchestrator leaves `running` rows whose owner is
 //! dead, which the next submit reclaims.
 
-use crate::db::{self, Ending, Provenance, Todo};
+use crate::db::{self, Ended, Ending, Provenance, Todo};
 use crate::error::Failure;
 use crate::worker::{Job, Message, SCHEMA_VERSION};
 use engine::results::Results;
@@ -93,17 +93,40 @@ struct Finished {
 
 enum Outcome {
     Done(Box<Results>, Provenance),
-    /// The error, and whether another attempt would fail the same way.
-    Failed(String, bool),
-    Stopped,
+    /// The error, whether another attempt would fail the same way, and where the next
+    /// attempt starts ([`Resume`]).
+    Failed(String, bool, Option<f64>),
+    /// Stopped on purpose, and where the next attempt starts.
+    Stopped(Option<f64>),
 }
 
 /// Progress of one worker, for the bars and the heartbeat.
 struct Progress {
     id: String,
+    /// The attempt's row in `attempts`: a line read after its attempt ended (and the run
+    /// was claimed again) is dropped.
+    row: i64,
     pid: Option<u32>,
     t: f64,
     t_end: f64,
+    /// Where the next attempt would start, as far as the worker has said ([`Resume`]).
+    resume_from: Option<f64>,
+}
+
+/// Where a run's next attempt starts: the simulated time of the checkpoint the worker
+/// resumed from (0 if none), then of each checkpoint it reports writing. `None` until the
+/// worker's `started` line.
+#[derive(Default)]
+struct Resume(Option<f64>);
+
+impl Resume {
+    fn note(&mut self, m: &Message) {
+        match m {
+            Message::Started { resumed_from, .. } => self.0 = Some(resumed_from.unwrap_or(0.0)),
+            Message::Checkpoint { t, .. } => self.0 = Some(*t),
+            _ => {}
+        }
+    }
 }
 
 /// Runs the pending runs of `study` to completion (or until stopped).
@@ -187,7 +210,7 @@ pub async fn sweep(
                 ..run
             };
             tasks.spawn(async move {
-                let outcome = run_worker(&exe, &job, progress, stop).await;
+                let outcome = run_worker(&exe, &job, claim.row, progress, stop).await;
                 let fin = Finished {
                     id: job.run_id,
                     claim,
@@ -201,6 +224,9 @@ pub async fn sweep(
         }
         tokio::select! {
             Some(p) = progress_rx.recv() => {
+                if claims.get(&p.id) != Some(&p.row) {
+                    continue;
+                }
                 if let Some(bar) = worker_bars.get(&p.id) {
                     bar.set_length(p.t_end.max(1.0) as u64);
                     bar.set_position(p.t as u64);
@@ -208,10 +234,8 @@ pub async fn sweep(
                 let due = last_beat.get(&p.id).is_none_or(|t| t.elapsed() > Duration::from_secs(2));
                 if due {
                     last_beat.insert(p.id.clone(), Instant::now());
-                    if let Some(&row) = claims.get(&p.id) {
-                        let (id, pid, t) = (p.id.clone(), p.pid, p.t);
-                        let _ = writer.call(move |c| db::heartbeat(c, (&id, row), pid, t)).await;
-                    }
+                    let Progress { id, row, pid, t, resume_from, .. } = p;
+                    let _ = writer.call(move |c| db::heartbeat(c, (&id, row), pid, t, resume_from)).await;
                 }
             }
             Some(joined) = tasks.join_next() => {
@@ -239,14 +263,17 @@ pub async fn sweep(
                             eprintln!("[{}/{}] done {id} ({wall:.1} s of wall time in all)", overall.position(), total);
                         }
                     }
-                    Outcome::Failed(error, deterministic) => {
+                    Outcome::Failed(error, deterministic, resume_from) => {
                         let key = id.clone();
                         let message = error.clone();
                         // A failure of the spec itself (a collapse, an invalid spec) would
                         // repeat on every attempt: it ends the run at once.
                         let max = if deterministic { attempt } else { opts.max_attempts };
                         writer
-                            .call(move |c| db::end_attempt(c, &key, claim, Ending::Failed { error: &message, max_attempts: max }))
+                            .call(move |c| {
+                                let ending = Ending::Failed { error: &message, max_attempts: max };
+                                db::end_attempt(c, &key, claim, Ended { ending, resume_from })
+                            })
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                         if attempt < max && stopped.is_none() {
@@ -266,10 +293,12 @@ pub async fn sweep(
                             }
                         }
                     }
-                    Outcome::Stopped => {
+                    Outcome::Stopped(resume_from) => {
                         let key = id.clone();
                         writer
-                            .call(move |c| db::end_attempt(c, &key, claim, Ending::Interrupted))
+                            .call(move |c| {
+                                db::end_attempt(c, &key, claim, Ended { ending: Ending::Interrupted, resume_from })
+                            })
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                     }
@@ -307,6 +336,7 @@ pub async fn sweep(
 async fn run_worker(
     exe: &Path,
     job: &Job,
+    row: i64,
     progress: mpsc::UnboundedSender<Progress>,
     mut stop: watch::Receiver<bool>,
 ) -> Outcome {
@@ -319,13 +349,13 @@ async fn run_worker(
         .spawn()
     {
         Ok(c) => c,
-        Err(e) => return Outcome::Failed(format!("cannot start the worker: {e}"), false),
+        Err(e) => return Outcome::Failed(format!("cannot start the worker: {e}"), false, None),
     };
     let pid = child.id();
     let line = serde_json::to_string(job).expect("jobs always serialise") + "\n";
     if let Some(mut stdin) = child.stdin.take() {
         if let Err(e) = stdin.write_all(line.as_bytes()).await {
-            return Outcome::Failed(format!("cannot send the job: {e}"), false);
+            return Outcome::Failed(format!("cannot send the job: {e}"), false, None);
         }
         drop(stdin);
     }
@@ -339,12 +369,15 @@ async fn run_worker(
     let mut result: Option<(Box<Results>, Provenance)> = None;
     let mut error: Option<(String, bool)> = None;
     let mut killed = false;
+    let mut resume = Resume::default();
     loop {
         tokio::select! {
             line = lines.next_line() => match line {
-                Ok(Some(l)) => match serde_json::from_str::<Message>(&l) {
+                Ok(Some(l)) => match serde_json::from_str::<Message>(&l).inspect(|m| resume.note(m)) {
                     Ok(Message::Progress { t, t_end, .. }) => {
-                        let _ = progress.send(Progress { id: job.run_id.clone(), pid, t, t_end });
+                        let id = job.run_id.clone();
+                        let resume_from = resume.0;
+                        let _ = progress.send(Progress { id, row, pid, t, t_end, resume_from });
                     }
                     Ok(Message::Result { results, provenance }) => result = Some((results, provenance)),
                     Ok(Message::Error { message, deterministic }) => error = Some((message, deterministic)),
@@ -371,7 +404,7 @@ async fn run_worker(
     }
     let stderr = stderr_task.await.unwrap_or_default();
     if killed {
-        return Outcome::Stopped;
+        return Outcome::Stopped(resume.0);
     }
     match (status, result) {
         (Ok(s), Some((r, prov))) if s.success() => Outcome::Done(r, prov),
@@ -386,8 +419,12 @@ async fn run_worker(
                 };
                 (why, false)
             });
-            Outcome::Failed(format!("worker exited with {s}: {why}"), deterministic)
+            Outcome::Failed(
+                format!("worker exited with {s}: {why}"),
+                deterministic,
+                resume.0,
+            )
         }
-        (Err(e), _) => Outcome::Failed(format!("waiting for the worker: {e}"), false),
+        (Err(e), _) => Outcome::Failed(format!("waiting for the worker: {e}"), false, resume.0),
     }
 }
