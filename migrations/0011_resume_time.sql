@@ -1,9 +1,13 @@
--- Where a local run's next attempt starts: the simulated time of the last checkpoint its
--- worker reported (`checkpoint` and `started` messages), or 0 if it has none. A heartbeat
--- keeps simulated_time at the worker's progress, which can be up to one checkpoint_every
--- past this; when an attempt ends without results (a crash, Ctrl-C, cancel) or its
--- orchestrator is found gone, simulated_time goes back to resume_time, so that `study status`
--- and the dry runs' estimates count only work that a resume keeps. NULL for runs that no
--- local attempt has claimed since this column (and for Slurm runs, whose progress the
--- database does not follow).
+-- Where a local run's next attempt starts, as far as its sweep has heard: set to
+-- simulated_time when an attempt is claimed (for a pending run that is where it resumes),
+-- then to the simulated time of the checkpoint its worker says it resumed from (0 if none)
+-- and of each checkpoint it says it wrote, carried by the heartbeats; a finished run's is its
+-- final time (its final checkpoint, which an extension starts from). It is never later than
+-- the checkpoint on disk. A heartbeat keeps simulated_time at the worker's progress, up to one
+-- checkpoint_every further; when an attempt ends without results (a crash, Ctrl-C, cancel) or
+-- its orchestrator is found gone, simulated_time goes back to resume_time, and `study status`
+-- counts the runs of a killed sweep by it before then. So status and the dry runs' estimates
+-- count only work a resume keeps. NULL for runs no attempt has claimed or finished since this
+-- column; a Slurm attempt sets it only when it finishes (the database does not follow a Slurm
+-- run's progress).
 ALTER TABLE runs ADD COLUMN resume_time REAL;

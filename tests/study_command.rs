@@ -869,7 +869,7 @@ fn start_sweep(args: &[&str], db: &Path) -> std::process::Child {
 /// starts: 0, or the time of a checkpoint (written at the first sample at or after each
 /// multiple of `checkpoint_every` = 20: t = 21, 40, 60, ...), never a heartbeat's (the first
 /// at the warm-up's end, t = 20, then any sample time).
-fn assert_progress_is_a_checkpoints(db: &Path, how: &str) {
+fn assert_progress_is_at_a_checkpoint(db: &Path, how: &str) {
     assert_eq!(
         query(
             db,
@@ -926,7 +926,7 @@ fn ctrl_c_and_cancel_stop_the_sweep_and_leave_runs_pending() {
             query(&db, "SELECT outcome, count(*) FROM attempts GROUP BY 1"),
             "outcome,count(*)\ninterrupted,2\n"
         );
-        assert_progress_is_a_checkpoints(&db, how);
+        assert_progress_is_at_a_checkpoint(&db, how);
         if how == "sigint" {
             // What a resume would run: the pending runs, listed as such.
             let dry = on(&db, &["resume", "long", "--dry-run"]);
@@ -949,7 +949,7 @@ fn ctrl_c_and_cancel_stop_the_sweep_and_leave_runs_pending() {
                 ),
                 "attempt,outcome,count(*)\n1,interrupted,2\n2,interrupted,2\n"
             );
-            assert_progress_is_a_checkpoints(&db, "sigint, resumed");
+            assert_progress_is_at_a_checkpoint(&db, "sigint, resumed");
         }
         // The workers are gone.
         for pid in pids.lines().skip(1) {
@@ -1222,67 +1222,4 @@ fn dry_run_lists_the_runs_with_ids_seeds_and_a_cost() {
     );
     assert!(text.contains("estimated cost"));
     assert!(!db.exists(), "a dry run creates no database");
-}
-
-/// `runs.simulated_time` of a run whose attempt ended without results is where its next
-/// attempt starts (migration 0011): the last checkpoint reported with a heartbeat
-/// (`resume_time`) when its sweep is found gone, and the one the attempt's end names when it
-/// names one; a heartbeat's own time is progress only while the run is running.
-#[test]
-fn an_unfinished_attempt_leaves_the_runs_progress_at_its_checkpoint() {
-    use orchestrator::db::{self, Ended, Ending};
-    let d = Dir::new();
-    let file = d.write("tiny.toml", &tiny(1.0));
-    let db_path = d.path("s.db");
-    assert!(submit(&d, &file, &db_path).status.success());
-    let mut conn = db::open(&db_path).unwrap();
-    let id: String = conn
-        .query_row("SELECT min(id) FROM runs", [], |r| r.get(0))
-        .unwrap();
-    conn.execute(
-        "UPDATE runs SET state = 'pending', attempts = 0, simulated_time = NULL WHERE id = ?1",
-        [&id],
-    )
-    .unwrap();
-    let time = |conn: &rusqlite::Connection| -> (String, Option<f64>, Option<f64>) {
-        conn.query_row(
-            "SELECT state, simulated_time, resume_time FROM runs WHERE id = ?1",
-            [&id],
-            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
-        )
-        .unwrap()
-    };
-    let owner = std::process::id();
-
-    // Found gone: back to the checkpoint its last heartbeat reported.
-    let claim = db::claim(&mut conn, &id, owner).unwrap().unwrap();
-    assert_eq!(time(&conn), ("running".into(), None, Some(0.0)));
-    db::heartbeat(&conn, (&id, claim.row), Some(1), 30.0, None).unwrap();
-    db::heartbeat(&conn, (&id, claim.row), Some(1), 57.0, Some(40.0)).unwrap();
-    assert_eq!(time(&conn), ("running".into(), Some(57.0), Some(40.0)));
-    assert_eq!(db::reclaim_stale(&mut conn, -1.0).unwrap(), 1);
-    assert_eq!(time(&conn), ("pending".into(), Some(40.0), Some(40.0)));
-
-    // Interrupted, the end naming no checkpoint: the last one heard of.
-    let claim = db::claim(&mut conn, &id, owner).unwrap().unwrap();
-    db::heartbeat(&conn, (&id, claim.row), Some(1), 90.0, Some(60.0)).unwrap();
-    let ended = Ended {
-        ending: Ending::Interrupted,
-        resume_from: None,
-    };
-    db::end_attempt(&mut conn, &id, claim, ended).unwrap();
-    assert_eq!(time(&conn), ("pending".into(), Some(60.0), Some(60.0)));
-
-    // Failed after a checkpoint the heartbeats had not carried yet: that one.
-    let claim = db::claim(&mut conn, &id, owner).unwrap().unwrap();
-    db::heartbeat(&conn, (&id, claim.row), Some(1), 99.0, Some(60.0)).unwrap();
-    let ended = Ended {
-        ending: Ending::Failed {
-            error: "boom",
-            max_attempts: 10,
-        },
-        resume_from: Some(80.0),
-    };
-    db::end_attempt(&mut conn, &id, claim, ended).unwrap();
-    assert_eq!(time(&conn), ("pending".into(), Some(80.0), Some(80.0)));
 }

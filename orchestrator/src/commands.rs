@@ -162,7 +162,8 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
     // by its target error has less than the duration it was asked for).
     let mut done = std::collections::BTreeMap::new();
     // Recorded runs still pending (an interrupted sweep's): a submit or resume runs them
-    // too, each from its checkpoint (its measured time so far, from its last heartbeat).
+    // too, each from its checkpoint (its simulated time, put back to that checkpoint's when
+    // its attempt ended: migrations/0011).
     let mut pending = std::collections::BTreeSet::new();
     let plan = if db_path.exists() {
         let conn = db::open_read_only(db_path)?;
@@ -313,7 +314,8 @@ pub struct FailedRun {
 
 /// The status of one study (one indexed aggregate query, plus the failed runs). Progress
 /// counts a running run, and a pending one that got somewhere (interrupted, resumed from its
-/// checkpoint; or finished and extended to a longer duration), by its simulated time.
+/// checkpoint; or finished and extended to a longer duration), by its simulated time; a run
+/// whose sweep is gone by its last checkpoint's (`resume_time`).
 pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStatus> {
     // A run held by Slurm whose task has not started yet counts as `queued`.
     let mut q = conn.prepare_cached(
@@ -360,6 +362,9 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         counts.insert(state, n);
     }
     let counts = Counts(counts);
+    // A killed sweep's runs are counted by their last checkpoint, as a reclaim will set them.
+    let abandoned = db::abandoned_runs(conn, name)?;
+    running_frac -= abandoned.lost;
     let finished = counts.get("done") + counts.get("failed");
     let progress = if total > 0 {
         (finished as f64 + running_frac) / total as f64
@@ -372,10 +377,9 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         .map(|w| 3600.0 * parallel / w);
     let remaining = (counts.get("pending") + counts.get("running") + counts.get("queued")) as f64
         - running_frac;
-    let abandoned = db::abandoned_runs(conn, name)?;
     // A dead sweep runs nothing: no time to the end.
     let eta = mean_wall
-        .filter(|_| abandoned < counts.get("running") || counts.get("queued") > 0)
+        .filter(|_| abandoned.runs < counts.get("running") || counts.get("queued") > 0)
         .map(|w| remaining.max(0.0) * w / parallel);
     let mut f = conn.prepare_cached(
         "SELECT r.id, r.attempts, r.last_error FROM study_runs s JOIN runs r ON r.id = s.run_id
@@ -400,7 +404,7 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
         eta_s: eta,
         failures,
         warned,
-        abandoned,
+        abandoned: abandoned.runs,
         slurm: None,
     })
 }

@@ -6,7 +6,9 @@
 use crate::error::Failure;
 use crate::studyfile::{PlannedRun, Study};
 use engine::results::Results;
-use rusqlite::{Connection, OpenFlags, OptionalExtension, TransactionBehavior, params};
+use rusqlite::{
+    Connection, OpenFlags, OptionalExtension, TransactionBehavior, named_params, params,
+};
 use std::path::{Path, PathBuf};
 
 /// Every row of a query as numbers (NULL as `None`), for the claims and the figures; the
@@ -500,10 +502,11 @@ pub fn reclaim_stale(conn: &mut Connection, stale_s: f64) -> rusqlite::Result<us
     };
     for id in &stale {
         tx.execute(
-            "UPDATE runs SET state = 'pending', pid = NULL, owner_pid = NULL,
-                 simulated_time = coalesce(resume_time, simulated_time)
-             WHERE id = ?1",
-            [id],
+            &format!(
+                "UPDATE runs SET state = 'pending', pid = NULL, owner_pid = NULL, {BACK_TO_RESUME}
+                 WHERE id = :id"
+            ),
+            named_params! { ":id": id, ":resume": None::<f64> },
         )?;
         tx.execute(
             "UPDATE attempts SET ended = ?2, outcome = 'reclaimed',
@@ -533,13 +536,28 @@ fn abandoned(
     dead_owner || beat.is_none_or(|b| now() - b > stale_s)
 }
 
-/// How many of a study's local runs in state `running` have lost their sweep (a killed
+/// A study's local runs in state `running` that have lost their sweep (a killed
 /// `study submit`): they stay `running` until the next submit or resume reclaims them.
-pub fn abandoned_runs(conn: &Connection, study: &str) -> rusqlite::Result<i64> {
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Abandoned {
+    /// How many.
+    pub runs: i64,
+    /// The progress their last heartbeats reported beyond their last checkpoint
+    /// (`resume_time`), in runs: a reclaim takes it back, so `study status` does not count it.
+    pub lost: f64,
+}
+
+/// The [`Abandoned`] runs of a study.
+pub fn abandoned_runs(conn: &Connection, study: &str) -> rusqlite::Result<Abandoned> {
     let me = host();
     let mut q = conn.prepare_cached(
-        // From the running runs (index runs_state), few, to their studies.
-        "SELECT r.host, r.owner_pid, r.heartbeat FROM runs r
+        // From the running runs (index runs_state), few, to their studies. The progress terms
+        // are those of `commands::study_status`.
+        "SELECT r.host, r.owner_pid, r.heartbeat,
+                min(1.0, coalesce(r.simulated_time, 0) / (json_extract(r.spec, '$.run.warmup') + r.duration))
+                - min(1.0, coalesce(r.resume_time, r.simulated_time, 0)
+                           / (json_extract(r.spec, '$.run.warmup') + r.duration))
+         FROM runs r
          WHERE r.state = 'running' AND r.backend = 'local'
            AND EXISTS (SELECT 1 FROM study_runs s
                        WHERE s.run_id = r.id AND s.study = ?1 AND s.active = 1)",
@@ -549,14 +567,18 @@ pub fn abandoned_runs(conn: &Connection, study: &str) -> rusqlite::Result<i64> {
             r.get::<_, Option<String>>(0)?,
             r.get::<_, Option<i64>>(1)?,
             r.get::<_, Option<f64>>(2)?,
+            r.get::<_, Option<f64>>(3)?,
         ))
     })?;
-    let mut n = 0;
+    let mut out = Abandoned::default();
     for row in rows {
-        let (h, owner, beat) = row?;
-        n += i64::from(abandoned(&me, h.as_deref(), owner, beat, STALE_S));
+        let (h, owner, beat, lost) = row?;
+        if abandoned(&me, h.as_deref(), owner, beat, STALE_S) {
+            out.runs += 1;
+            out.lost += lost.unwrap_or(0.0).max(0.0);
+        }
     }
-    Ok(n)
+    Ok(out)
 }
 
 /// Whether a process exists on this machine (Linux `/proc`).
@@ -659,27 +681,42 @@ pub fn claim(conn: &mut Connection, id: &str, owner_pid: u32) -> rusqlite::Resul
     }))
 }
 
-/// Progress of a running run: heartbeat, worker pid, simulated time, and the simulated time
-/// its next attempt would start from (`resume_time`, migrations/0011), where the worker has
-/// said.
-pub fn heartbeat(
-    conn: &Connection,
-    claim: (&str, i64),
-    pid: Option<u32>,
-    t: f64,
-    resume_from: Option<f64>,
-) -> rusqlite::Result<()> {
-    let (id, row) = claim;
-    conn.execute(
+/// What a heartbeat reports of a running attempt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beat {
+    /// The worker's pid, once it has said.
+    pub pid: Option<u32>,
+    /// The worker's simulated time.
+    pub t: f64,
+    /// Where the run's next attempt would start (`resume_time`): the simulated time of the
+    /// checkpoint the worker resumed from (0 if none) or of the last one it reported writing;
+    /// `None` before its first line.
+    pub resume_from: Option<f64>,
+}
+
+/// Progress of a running attempt: heartbeat, worker pid, simulated time and resume time.
+/// Only while the attempt is still the run's current one and this orchestrator's (a run
+/// reclaimed by another sweep, or ended and claimed again, is left alone).
+pub fn heartbeat(conn: &Connection, id: &str, claim: Claim, beat: Beat) -> rusqlite::Result<()> {
+    let Beat {
+        pid,
+        t,
+        resume_from,
+    } = beat;
+    let changed = conn.execute(
         "UPDATE runs SET heartbeat = ?2, pid = coalesce(?3, pid), simulated_time = ?4,
              resume_time = coalesce(?5, resume_time)
-         WHERE id = ?1 AND state = 'running'",
-        params![id, now(), pid, t, resume_from],
+         WHERE id = ?1 AND state = 'running' AND owner_pid = ?6
+           AND EXISTS (SELECT 1 FROM attempts
+                       WHERE run_id = ?1 AND attempt = ?7 AND ended IS NULL)",
+        params![id, now(), pid, t, resume_from, claim.owner_pid, claim.row],
     )?;
-    conn.execute(
-        "UPDATE attempts SET pid = coalesce(?3, pid) WHERE run_id = ?1 AND attempt = ?2",
-        params![id, row, pid],
-    )?;
+    if changed > 0 {
+        conn.execute(
+            "UPDATE attempts SET pid = coalesce(?3, pid) WHERE run_id = ?1 AND attempt = ?2",
+            params![id, claim.row, pid],
+        )?;
+    }
     Ok(())
 }
 
@@ -700,46 +737,38 @@ pub enum Ending<'a> {
     Failed { error: &'a str, max_attempts: i64 },
 }
 
-/// How an attempt that produced no results ended, and where the run's next attempt starts:
-/// the simulated time of the last checkpoint the worker reported, or of the one it resumed
-/// from (`None` if it said neither, e.g. it never started; the database's `resume_time`
-/// is kept then).
-pub struct Ended<'a> {
-    pub ending: Ending<'a>,
-    pub resume_from: Option<f64>,
-}
+/// The `UPDATE runs SET` terms that put an unfinished run's progress back to where its next
+/// attempt starts (migrations/0011): `:resume` if the caller knows it (the worker's last
+/// `started` or `checkpoint` line), else the `resume_time` its heartbeats carried. The
+/// heartbeats had `simulated_time` at the worker's progress, up to one `checkpoint_every`
+/// further than anything a resume keeps.
+const BACK_TO_RESUME: &str = "resume_time = coalesce(:resume, resume_time),
+     simulated_time = coalesce(:resume, resume_time, simulated_time)";
 
-/// Records the end of an unsuccessful attempt. The run's `simulated_time` goes back to where
-/// its next attempt starts (the heartbeats had it at the worker's progress, up to one
-/// `checkpoint_every` further).
+/// Records the end of an unsuccessful attempt. `resume_from` is where the run's next attempt
+/// starts, as the worker last said ([`Beat::resume_from`]); `None` keeps the database's.
 pub fn end_attempt(
     conn: &mut Connection,
     id: &str,
     claim: Claim,
-    ended: Ended,
+    ending: Ending,
+    resume_from: Option<f64>,
 ) -> rusqlite::Result<()> {
     let Claim {
         attempt,
         row,
         owner_pid,
     } = claim;
-    let Ended {
-        ending,
-        resume_from,
-    } = ended;
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
-    tx.execute(
-        "UPDATE runs SET resume_time = coalesce(?3, resume_time),
-             simulated_time = coalesce(?3, resume_time, simulated_time)
-         WHERE id = ?1 AND state = 'running' AND owner_pid = ?2",
-        params![id, owner_pid, resume_from],
-    )?;
     match ending {
         Ending::Interrupted => {
             tx.execute(
-                "UPDATE runs SET state = 'pending', attempts = max(attempts - 1, 0), pid = NULL,
-                     owner_pid = NULL WHERE id = ?1 AND state = 'running' AND owner_pid = ?2",
-                params![id, owner_pid],
+                &format!(
+                    "UPDATE runs SET state = 'pending', attempts = max(attempts - 1, 0), pid = NULL,
+                         owner_pid = NULL, {BACK_TO_RESUME}
+                     WHERE id = :id AND state = 'running' AND owner_pid = :owner"
+                ),
+                named_params! { ":id": id, ":owner": owner_pid, ":resume": resume_from },
             )?;
             tx.execute(
                 "UPDATE attempts SET ended = ?3, outcome = 'interrupted'
@@ -757,9 +786,15 @@ pub fn end_attempt(
                 "pending"
             };
             tx.execute(
-                "UPDATE runs SET state = ?2, last_error = ?3, pid = NULL, owner_pid = NULL
-                 WHERE id = ?1 AND state = 'running' AND owner_pid = ?4",
-                params![id, state, error, owner_pid],
+                &format!(
+                    "UPDATE runs SET state = :state, last_error = :error, pid = NULL,
+                         owner_pid = NULL, {BACK_TO_RESUME}
+                     WHERE id = :id AND state = 'running' AND owner_pid = :owner"
+                ),
+                named_params! {
+                    ":id": id, ":state": state, ":error": error, ":owner": owner_pid,
+                    ":resume": resume_from,
+                },
             )?;
             tx.execute(
                 "UPDATE attempts SET ended = ?3, outcome = 'failed', error = ?4
@@ -828,7 +863,8 @@ pub fn finish_in(
         "UPDATE runs SET state = 'done', finished = ?2, simulated_time = ?3, measured_time = ?4,
              wall_s = ?5, cpu_s = ?6, events = ?7, collisions = ?8, engine_version = ?9,
              git_commit = ?10, rng = ?11, stop_reason = ?12, results = ?13, pid = NULL,
-             owner_pid = NULL, last_error = NULL, warnings = ?14, build = ?15
+             owner_pid = NULL, last_error = NULL, warnings = ?14, build = ?15,
+             resume_time = ?3
          WHERE id = ?1",
         params![
             id,
@@ -855,4 +891,143 @@ pub fn finish_in(
         params![id, attempt_row, now()],
     )?;
     crate::ingest::store(tx, id, results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A database with one study of one pending run (warm-up 20, duration 80: 100 time units
+    /// in all).
+    fn one_run() -> (Connection, String) {
+        let conn = Connection::open_in_memory().unwrap();
+        migrate(&conn, Path::new(":memory:")).unwrap();
+        conn.execute_batch(
+            r#"INSERT INTO studies (name, file_path, file_text, seed, replicas, submitted)
+                   VALUES ('s', 's.toml', '', 1, 1, 0);
+               INSERT INTO runs (id, point, replica, seed, spec, n_total, n_b, alpha_a, alpha_b,
+                                 alpha_ab, mass_a, mass_b, duration)
+                   VALUES ('r', 'p', 0, 1, '{"run": {"warmup": 20.0}}', 60, 5, 0.9, 0.5, 0.7,
+                           1, 1, 80);
+               INSERT INTO study_runs (study, run_id) VALUES ('s', 'r');"#,
+        )
+        .unwrap();
+        (conn, "r".to_string())
+    }
+
+    fn times(conn: &Connection) -> (String, Option<f64>, Option<f64>) {
+        conn.query_row(
+            "SELECT state, simulated_time, resume_time FROM runs",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .unwrap()
+    }
+
+    fn beat(t: f64, resume_from: Option<f64>) -> Beat {
+        Beat {
+            pid: Some(1),
+            t,
+            resume_from,
+        }
+    }
+
+    /// A pid that no process has: a child's, after it was reaped.
+    fn dead_pid() -> u32 {
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        child.wait().unwrap();
+        child.id()
+    }
+
+    /// Migration 0011: an attempt that ends without results leaves the run's progress where
+    /// its next attempt starts: the checkpoint its end names if it names one, else the last
+    /// one its heartbeats carried (also when its sweep is found gone); a heartbeat's own
+    /// time is progress only while the run is running.
+    #[test]
+    fn an_unfinished_attempt_leaves_the_progress_at_its_last_checkpoint() {
+        let (mut conn, id) = one_run();
+        let me = std::process::id();
+
+        // Found gone: back to the checkpoint its last heartbeat carried.
+        let claim = super::claim(&mut conn, &id, me).unwrap().unwrap();
+        assert_eq!(times(&conn), ("running".into(), None, Some(0.0)));
+        heartbeat(&conn, &id, claim, beat(30.0, None)).unwrap();
+        heartbeat(&conn, &id, claim, beat(57.0, Some(40.0))).unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(57.0), Some(40.0)));
+        assert_eq!(reclaim_stale(&mut conn, -1.0).unwrap(), 1);
+        assert_eq!(times(&conn), ("pending".into(), Some(40.0), Some(40.0)));
+
+        // Interrupted, its end naming no checkpoint: the last one heard of.
+        let claim = super::claim(&mut conn, &id, me).unwrap().unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(40.0), Some(40.0)));
+        heartbeat(&conn, &id, claim, beat(90.0, Some(60.0))).unwrap();
+        end_attempt(&mut conn, &id, claim, Ending::Interrupted, None).unwrap();
+        assert_eq!(times(&conn), ("pending".into(), Some(60.0), Some(60.0)));
+
+        // Failed after a checkpoint no heartbeat had carried yet: that one.
+        let claim = super::claim(&mut conn, &id, me).unwrap().unwrap();
+        heartbeat(&conn, &id, claim, beat(99.0, Some(60.0))).unwrap();
+        let ending = Ending::Failed {
+            error: "boom",
+            max_attempts: 3,
+        };
+        end_attempt(&mut conn, &id, claim, ending, Some(80.0)).unwrap();
+        assert_eq!(times(&conn), ("pending".into(), Some(80.0), Some(80.0)));
+    }
+
+    /// A heartbeat changes the run only while its attempt is the run's current one and its
+    /// orchestrator still owns the run.
+    #[test]
+    fn a_heartbeat_of_a_past_attempt_changes_nothing() {
+        let (mut conn, id) = one_run();
+        let first = super::claim(&mut conn, &id, 1).unwrap().unwrap();
+        heartbeat(&conn, &id, first, beat(30.0, Some(21.0))).unwrap();
+        end_attempt(&mut conn, &id, first, Ending::Interrupted, None).unwrap();
+        // Claimed again by the same sweep: the first attempt's late line is dropped.
+        let second = super::claim(&mut conn, &id, 1).unwrap().unwrap();
+        assert_ne!(second.row, first.row);
+        heartbeat(&conn, &id, first, beat(45.0, Some(40.0))).unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(21.0), Some(21.0)));
+        heartbeat(&conn, &id, second, beat(45.0, Some(40.0))).unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(45.0), Some(40.0)));
+        // Reclaimed and claimed by another sweep: the old owner's beats are dropped.
+        reclaim_stale(&mut conn, -1.0).unwrap();
+        let other = super::claim(&mut conn, &id, 2).unwrap().unwrap();
+        heartbeat(&conn, &id, second, beat(70.0, Some(60.0))).unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(40.0), Some(40.0)));
+        heartbeat(&conn, &id, other, beat(50.0, None)).unwrap();
+        assert_eq!(times(&conn), ("running".into(), Some(50.0), Some(40.0)));
+    }
+
+    /// `study status` counts a run whose sweep was killed by its last checkpoint, before a
+    /// reclaim sets it there.
+    #[test]
+    fn status_counts_a_killed_sweeps_run_by_its_last_checkpoint() {
+        let (mut conn, id) = one_run();
+        let claim = super::claim(&mut conn, &id, dead_pid()).unwrap().unwrap();
+        heartbeat(&conn, &id, claim, beat(57.0, Some(40.0))).unwrap();
+        let lost = abandoned_runs(&conn, "s").unwrap();
+        assert_eq!(lost.runs, 1);
+        assert!((lost.lost - 0.17).abs() < 1e-12, "{lost:?}");
+        let status = crate::commands::study_status(&conn, "s").unwrap();
+        assert!(
+            (status.progress - 0.40).abs() < 1e-12,
+            "{}",
+            status.progress
+        );
+        // A live sweep's run is counted by its progress.
+        let mut conn = conn;
+        reclaim_stale(&mut conn, -1.0).unwrap();
+        let claim = super::claim(&mut conn, &id, std::process::id())
+            .unwrap()
+            .unwrap();
+        heartbeat(&conn, &id, claim, beat(57.0, Some(40.0))).unwrap();
+        assert_eq!(abandoned_runs(&conn, "s").unwrap(), Abandoned::default());
+        let status = crate::commands::study_status(&conn, "s").unwrap();
+        assert!(
+            (status.progress - 0.57).abs() < 1e-12,
+            "{}",
+            status.progress
+        );
+    }
 }

@@ -8,7 +8,7 @@
 //! every attempt would) is not; a killed orchestrator leaves `running` rows whose owner is
 //! dead, which the next submit reclaims.
 
-use crate::db::{self, Ended, Ending, Provenance, Todo};
+use crate::db::{self, Beat, Ending, Provenance, Todo};
 use crate::error::Failure;
 use crate::worker::{Job, Message, SCHEMA_VERSION};
 use engine::results::Results;
@@ -93,11 +93,27 @@ struct Finished {
 
 enum Outcome {
     Done(Box<Results>, Provenance),
-    /// The error, whether another attempt would fail the same way, and where the next
-    /// attempt starts ([`Resume`]).
-    Failed(String, bool, Option<f64>),
-    /// Stopped on purpose, and where the next attempt starts.
-    Stopped(Option<f64>),
+    Failed {
+        error: String,
+        /// Another attempt would fail the same way.
+        deterministic: bool,
+        /// Where the next attempt starts, as the worker last said ([`Beat::resume_from`]).
+        resume_from: Option<f64>,
+    },
+    /// Stopped on purpose.
+    Stopped {
+        resume_from: Option<f64>,
+    },
+}
+
+impl Outcome {
+    fn failed(error: String, deterministic: bool, resume_from: Option<f64>) -> Outcome {
+        Outcome::Failed {
+            error,
+            deterministic,
+            resume_from,
+        }
+    }
 }
 
 /// Progress of one worker, for the bars and the heartbeat.
@@ -106,27 +122,8 @@ struct Progress {
     /// The attempt's row in `attempts`: a line read after its attempt ended (and the run
     /// was claimed again) is dropped.
     row: i64,
-    pid: Option<u32>,
-    t: f64,
     t_end: f64,
-    /// Where the next attempt would start, as far as the worker has said ([`Resume`]).
-    resume_from: Option<f64>,
-}
-
-/// Where a run's next attempt starts: the simulated time of the checkpoint the worker
-/// resumed from (0 if none), then of each checkpoint it reports writing. `None` until the
-/// worker's `started` line.
-#[derive(Default)]
-struct Resume(Option<f64>);
-
-impl Resume {
-    fn note(&mut self, m: &Message) {
-        match m {
-            Message::Started { resumed_from, .. } => self.0 = Some(resumed_from.unwrap_or(0.0)),
-            Message::Checkpoint { t, .. } => self.0 = Some(*t),
-            _ => {}
-        }
-    }
+    beat: Beat,
 }
 
 /// Runs the pending runs of `study` to completion (or until stopped).
@@ -168,8 +165,8 @@ pub async fn sweep(
     let mut tasks = tokio::task::JoinSet::new();
     let mut worker_bars: HashMap<String, ProgressBar> = HashMap::new();
     let mut last_beat: HashMap<String, Instant> = HashMap::new();
-    // The attempts row of each run this sweep is running, for its heartbeats.
-    let mut claims: HashMap<String, i64> = HashMap::new();
+    // The claim of each run this sweep is running, for its heartbeats.
+    let mut claims: HashMap<String, db::Claim> = HashMap::new();
     let (mut done, mut failed) = (0usize, 0usize);
     let mut stopped: Option<&'static str> = None;
     let mut cancel_poll = tokio::time::interval(Duration::from_millis(500));
@@ -204,7 +201,9 @@ pub async fn sweep(
             let progress = progress_tx.clone();
             let stop = stop_rx.clone();
             let exe = exe.clone();
-            claims.insert(run.id.clone(), claim.row);
+            claims.insert(run.id.clone(), claim);
+            // A retry's first line is a heartbeat at once.
+            last_beat.remove(&run.id);
             let retry = Todo {
                 attempts: claim.attempt,
                 ..run
@@ -224,18 +223,17 @@ pub async fn sweep(
         }
         tokio::select! {
             Some(p) = progress_rx.recv() => {
-                if claims.get(&p.id) != Some(&p.row) {
-                    continue;
-                }
+                // A line of an attempt that has ended is dropped.
+                let Some(&claim) = claims.get(&p.id).filter(|c| c.row == p.row) else { continue };
                 if let Some(bar) = worker_bars.get(&p.id) {
                     bar.set_length(p.t_end.max(1.0) as u64);
-                    bar.set_position(p.t as u64);
+                    bar.set_position(p.beat.t as u64);
                 }
                 let due = last_beat.get(&p.id).is_none_or(|t| t.elapsed() > Duration::from_secs(2));
                 if due {
                     last_beat.insert(p.id.clone(), Instant::now());
-                    let Progress { id, row, pid, t, resume_from, .. } = p;
-                    let _ = writer.call(move |c| db::heartbeat(c, (&id, row), pid, t, resume_from)).await;
+                    let Progress { id, beat, .. } = p;
+                    let _ = writer.call(move |c| db::heartbeat(c, &id, claim, beat)).await;
                 }
             }
             Some(joined) = tasks.join_next() => {
@@ -263,7 +261,7 @@ pub async fn sweep(
                             eprintln!("[{}/{}] done {id} ({wall:.1} s of wall time in all)", overall.position(), total);
                         }
                     }
-                    Outcome::Failed(error, deterministic, resume_from) => {
+                    Outcome::Failed { error, deterministic, resume_from } => {
                         let key = id.clone();
                         let message = error.clone();
                         // A failure of the spec itself (a collapse, an invalid spec) would
@@ -272,7 +270,7 @@ pub async fn sweep(
                         writer
                             .call(move |c| {
                                 let ending = Ending::Failed { error: &message, max_attempts: max };
-                                db::end_attempt(c, &key, claim, Ended { ending, resume_from })
+                                db::end_attempt(c, &key, claim, ending, resume_from)
                             })
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
@@ -293,12 +291,10 @@ pub async fn sweep(
                             }
                         }
                     }
-                    Outcome::Stopped(resume_from) => {
+                    Outcome::Stopped { resume_from } => {
                         let key = id.clone();
                         writer
-                            .call(move |c| {
-                                db::end_attempt(c, &key, claim, Ended { ending: Ending::Interrupted, resume_from })
-                            })
+                            .call(move |c| db::end_attempt(c, &key, claim, Ending::Interrupted, resume_from))
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                     }
@@ -349,13 +345,13 @@ async fn run_worker(
         .spawn()
     {
         Ok(c) => c,
-        Err(e) => return Outcome::Failed(format!("cannot start the worker: {e}"), false, None),
+        Err(e) => return Outcome::failed(format!("cannot start the worker: {e}"), false, None),
     };
     let pid = child.id();
     let line = serde_json::to_string(job).expect("jobs always serialise") + "\n";
     if let Some(mut stdin) = child.stdin.take() {
         if let Err(e) = stdin.write_all(line.as_bytes()).await {
-            return Outcome::Failed(format!("cannot send the job: {e}"), false, None);
+            return Outcome::failed(format!("cannot send the job: {e}"), false, None);
         }
         drop(stdin);
     }
@@ -369,22 +365,26 @@ async fn run_worker(
     let mut result: Option<(Box<Results>, Provenance)> = None;
     let mut error: Option<(String, bool)> = None;
     let mut killed = false;
-    let mut resume = Resume::default();
+    // Where the run's next attempt starts ([`Beat::resume_from`]): unknown until the worker's
+    // `started` line, then the checkpoint it resumed from (0 if none), then each it wrote.
+    let mut resume_from: Option<f64> = None;
     loop {
         tokio::select! {
             line = lines.next_line() => match line {
-                Ok(Some(l)) => match serde_json::from_str::<Message>(&l).inspect(|m| resume.note(m)) {
+                Ok(Some(l)) => match serde_json::from_str::<Message>(&l) {
                     Ok(Message::Progress { t, t_end, .. }) => {
-                        let id = job.run_id.clone();
-                        let resume_from = resume.0;
-                        let _ = progress.send(Progress { id, row, pid, t, t_end, resume_from });
+                        let beat = Beat { pid, t, resume_from };
+                        let _ = progress.send(Progress { id: job.run_id.clone(), row, t_end, beat });
                     }
+                    Ok(Message::Checkpoint { t, .. }) => resume_from = Some(t),
                     Ok(Message::Result { results, provenance }) => result = Some((results, provenance)),
                     Ok(Message::Error { message, deterministic }) => error = Some((message, deterministic)),
-                    Ok(Message::Started { schema_version, .. }) if schema_version != SCHEMA_VERSION => {
-                        error = Some((format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"), false));
+                    Ok(Message::Started { schema_version, resumed_from, .. }) => {
+                        resume_from = Some(resumed_from.unwrap_or(0.0));
+                        if schema_version != SCHEMA_VERSION {
+                            error = Some((format!("worker speaks schema {schema_version}, expected {SCHEMA_VERSION}"), false));
+                        }
                     }
-                    Ok(_) => {}
                     Err(e) => tracing::warn!("run {}: unreadable worker line ({e}): {l}", job.run_id),
                 },
                 Ok(None) | Err(_) => break,
@@ -404,7 +404,7 @@ async fn run_worker(
     }
     let stderr = stderr_task.await.unwrap_or_default();
     if killed {
-        return Outcome::Stopped(resume.0);
+        return Outcome::Stopped { resume_from };
     }
     match (status, result) {
         (Ok(s), Some((r, prov))) if s.success() => Outcome::Done(r, prov),
@@ -419,12 +419,12 @@ async fn run_worker(
                 };
                 (why, false)
             });
-            Outcome::Failed(
+            Outcome::failed(
                 format!("worker exited with {s}: {why}"),
                 deterministic,
-                resume.0,
+                resume_from,
             )
         }
-        (Err(e), _) => Outcome::Failed(format!("waiting for the worker: {e}"), false, resume.0),
+        (Err(e), _) => Outcome::failed(format!("waiting for the worker: {e}"), false, resume_from),
     }
 }
