@@ -554,7 +554,9 @@ fn submit_then_status_then_query() {
     );
     let unknown = on(&db, &["claims", "tinny"]);
     assert_eq!(unknown.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny`"));
+    assert!(
+        String::from_utf8_lossy(&unknown.stderr).contains("no study named `tinny` (it holds tiny)")
+    );
     // Without a name: `paper`, which this database lacks.
     let default = on(&db, &["claims"]);
     assert_eq!(default.status.code(), Some(2));
@@ -1186,6 +1188,33 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("read-only"));
+    // Paths that are not a database file; an empty file is left empty by a reader.
+    let empty = d.path("empty.db");
+    std::fs::write(&empty, b"").unwrap();
+    for (path, expect) in [
+        (d.dir.path().to_path_buf(), "a directory, not a database file"),
+        (PathBuf::from("/dev/null"), "not a regular file"),
+        (empty.clone(), "not a study database (it is empty"),
+    ] {
+        for args in [vec!["status"], vec!["query", "SELECT 1"]] {
+            let out = study().args(&args).arg("--db").arg(&path).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{path:?} {args:?}: {err}");
+            assert!(
+                err.contains(expect) && err.trim_end().lines().count() == 1,
+                "{path:?} {args:?}: {err}"
+            );
+        }
+    }
+    assert_eq!(std::fs::metadata(&empty).unwrap().len(), 0);
+    let out = study()
+        .args(["submit", "--db"])
+        .arg(d.dir.path())
+        .arg(d.path("ok.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("a directory"));
     // The commands without a database refuse --db rather than ignore it, before running.
     for args in [
         vec!["run", "spec.toml"],

@@ -267,7 +267,7 @@ pub const CLAIMS: &[Claim] = &[
             let resolved = r.iter().filter(|x| x[2] > 2.0 * x[3]).count();
             Verdict {
                 ours: format!(
-                    "{} points: Z_A > Z_B at all but {below}, beyond 2σ at {resolved}; smallest (Z_A − Z_B)/σ = {worst:.1}",
+                    "{} points: Z_A > Z_B at all but {below}, beyond 2σ at {resolved}; smallest (Z_A − Z_B) in errors = {worst:.1}",
                     r.len()
                 ),
                 agree: Some(below == 0 && worst > -2.0),

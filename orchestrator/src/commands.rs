@@ -52,7 +52,7 @@ pub fn resume(name: &str, db_path: &Path, opts: &SubmitOptions) -> Result<(), Fa
             [name],
             |r| Ok((r.get(0)?, r.get(1)?)),
         )
-        .map_err(|_| Failure::input(db_path, format!("no study named `{name}`")))?;
+        .map_err(|_| db::no_such_study(&conn, db_path, name))?;
     drop(conn);
     let study =
         Study::parse(&text).map_err(|e| Failure::Input(format!("{path} (as stored): {e}")))?;
@@ -508,14 +508,16 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
         }
         if s.warned > 0 {
             println!(
-                "  {} {} the model's regime (a collapse, a solid layer: see its warnings): SELECT id, \
-                 json_extract(results, '$.warnings') FROM runs WHERE warnings > 0",
+                "  {} {} the model's regime (a collapse, a solid layer: see its warnings): SELECT r.id, \
+                 json_extract(r.results, '$.warnings') FROM runs r JOIN study_runs s ON s.run_id = r.id \
+                 WHERE s.study = '{}' AND r.warnings > 0",
                 s.warned,
                 if s.warned == 1 {
                     "run left"
                 } else {
                     "runs left"
-                }
+                },
+                s.name.replace('\'', "''")
             );
         }
         for f in &s.failures {
@@ -546,7 +548,7 @@ pub fn cancel(name: &str, db_path: &Path) -> Result<(), Failure> {
         )
         .map_err(sql_err(db_path))?;
     if n == 0 {
-        return Err(Failure::input(db_path, format!("no study named `{name}`")));
+        return Err(db::no_such_study(&conn, db_path, name));
     }
     drop(conn);
     // Slurm tasks: scancel, wait for them to stop, their runs back to pending.

@@ -46,9 +46,25 @@ pub fn require_study(conn: &Connection, db_path: &Path, name: &str) -> Result<()
         )
         .map_err(|e| Failure::Runtime(format!("{}: {e}", db_path.display())))?;
     if exists == 0 {
-        return Err(Failure::input(db_path, format!("no study named `{name}`")));
+        return Err(no_such_study(conn, db_path, name));
     }
     Ok(())
+}
+
+/// "no study named `NAME`", with the names the database holds.
+pub fn no_such_study(conn: &Connection, db_path: &Path, name: &str) -> Failure {
+    let names: Option<String> = conn
+        .query_row(
+            "SELECT group_concat(name, ', ') FROM (SELECT name FROM studies ORDER BY name)",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap_or(None);
+    let known = match names {
+        Some(names) => format!(" (it holds {names})"),
+        None => " (it holds none yet)".to_string(),
+    };
+    Failure::input(db_path, format!("no study named `{name}`{known}"))
 }
 
 /// `PRAGMA application_id` of our databases ("VGR1").
@@ -132,6 +148,7 @@ pub fn is_read_only(path: &Path) -> bool {
 
 /// Opens (creating if needed) the database for writing, upgrading its schema.
 pub fn open(path: &Path) -> Result<Connection, Failure> {
+    require_a_file(path)?;
     if is_read_only(path) {
         return Err(Failure::input(path, "the database is read-only"));
     }
@@ -166,12 +183,27 @@ pub fn open_existing(path: &Path) -> Result<Connection, Failure> {
 
 fn require_exists(path: &Path) -> Result<(), Failure> {
     if path.exists() {
-        Ok(())
+        require_a_file(path)
     } else {
         Err(Failure::input(
             path,
             "no such database (submit a study first, or pass --db)",
         ))
+    }
+}
+
+/// Refuses a path that exists but is not a regular file (a directory, a device).
+fn require_a_file(path: &Path) -> Result<(), Failure> {
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() => Err(Failure::input(
+            path,
+            if m.is_dir() {
+                "a directory, not a database file"
+            } else {
+                "not a regular file, so not a database"
+            },
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -193,6 +225,13 @@ pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
         .map_err(|e| db_error(path, e))?;
     if version as usize > MIGRATIONS.len() {
         return Err(newer(path, version));
+    }
+    if version == 0 {
+        // Empty (no schema at all): nothing to read, and a reader does not create one.
+        return Err(Failure::input(
+            path,
+            "not a study database (it is empty: submit a study to it first)",
+        ));
     }
     if (version as usize) < MIGRATIONS.len() {
         if !is_read_only(path) {
@@ -813,6 +852,9 @@ pub fn end_attempt(
 /// worker did not say (results written before the two fields existed).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Provenance {
+    /// CPU seconds spent on the run: by the worker that finished it and by the earlier
+    /// attempts it resumed from, up to the checkpoint it resumed from (as `wall_s` counts
+    /// them; `crate::worker::write_checkpoint`).
     pub cpu_s: f64,
     #[serde(default)]
     pub git_commit: Option<String>,
@@ -822,7 +864,7 @@ pub struct Provenance {
 }
 
 impl Provenance {
-    /// This process's: `cpu_s` of CPU time, and the commit and build it was compiled from.
+    /// `cpu_s` of CPU time, and the commit and build this binary was compiled from.
     pub fn of_this_binary(cpu_s: f64) -> Provenance {
         Provenance {
             cpu_s,

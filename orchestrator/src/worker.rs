@@ -27,9 +27,8 @@ use crate::db::Provenance;
 use crate::error::Failure;
 use engine::results::Results;
 use engine::{Hooks, Run, RunSpec};
-use flate2::Compression;
 use flate2::read::GzDecoder;
-use flate2::write::GzEncoder;
+use flate2::{Compression, GzBuilder};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Read, Write};
 use std::path::{Path, PathBuf};
@@ -73,7 +72,8 @@ pub enum Message {
     },
     Result {
         results: Box<Results>,
-        /// The worker's CPU time, commit and build, recorded as the run's provenance: fields
+        /// The run's CPU time (every attempt's it kept), the worker's commit and build,
+        /// recorded as the run's provenance: fields
         /// `cpu_s`, `git_commit`, `build` of this message.
         #[serde(flatten)]
         provenance: Provenance,
@@ -126,14 +126,22 @@ impl From<JobError> for Message {
 
 /// Writes a checkpoint atomically: gzip of the run's bytes under a temporary name, then
 /// rename.
-pub fn write_checkpoint(path: &Path, run: &Run) -> std::io::Result<()> {
+///
+/// `cpu_s` is the CPU time spent on the run up to this checkpoint, by this attempt and the
+/// earlier ones it resumed from (the work a later attempt keeps; that of an attempt killed
+/// after its last checkpoint is lost with it, as its wall time is). It is kept beside the
+/// engine's state, in the gzip header's comment ([`CPU_COMMENT`]), so that a resumed run's
+/// `cpu_s` counts every attempt, as its wall time does.
+pub fn write_checkpoint(path: &Path, run: &Run, cpu_s: f64) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
     let tmp = checkpoint_tmp(path, std::process::id());
     {
         let file = std::fs::File::create(&tmp)?;
-        let mut enc = GzEncoder::new(std::io::BufWriter::new(file), Compression::fast());
+        let mut enc = GzBuilder::new()
+            .comment(format!("{CPU_COMMENT}{cpu_s}"))
+            .write(std::io::BufWriter::new(file), Compression::fast());
         enc.write_all(&run.checkpoint())?;
         let mut w = enc.finish()?;
         w.flush()?;
@@ -147,14 +155,31 @@ pub fn checkpoint_tmp(path: &Path, pid: u32) -> PathBuf {
     path.with_extension(format!("tmp.{pid}"))
 }
 
-/// Reads a checkpoint written by [`write_checkpoint`] and restores the run with `spec`.
-pub fn read_checkpoint(path: &Path, spec: &RunSpec) -> Result<Run, String> {
+/// The start of a checkpoint's gzip comment, followed by the CPU seconds spent on the run
+/// ([`write_checkpoint`]).
+const CPU_COMMENT: &str = "cpu_s=";
+
+/// Reads a checkpoint written by [`write_checkpoint`] and restores the run with `spec`; also
+/// returns the CPU time spent on the run up to it (0 from a checkpoint written before that
+/// was kept).
+pub fn read_checkpoint(path: &Path, spec: &RunSpec) -> Result<(Run, f64), String> {
     let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
     let mut bytes = Vec::new();
-    GzDecoder::new(std::io::BufReader::new(file))
-        .read_to_end(&mut bytes)
-        .map_err(|e| e.to_string())?;
-    Run::restore(&bytes, spec).map_err(|e| e.to_string())
+    let mut dec = GzDecoder::new(std::io::BufReader::new(file));
+    dec.read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    let cpu_s = dec
+        .header()
+        .and_then(|h| h.comment())
+        .and_then(|c| {
+            std::str::from_utf8(c)
+                .ok()?
+                .strip_prefix(CPU_COMMENT)?
+                .parse()
+                .ok()
+        })
+        .unwrap_or(0.0);
+    let run = Run::restore(&bytes, spec).map_err(|e| e.to_string())?;
+    Ok((run, cpu_s))
 }
 
 /// CPU time of this process (user + system), from /proc.
@@ -178,6 +203,8 @@ struct Reporter<W: Write> {
     /// Least time between two progress lines.
     every: Duration,
     checkpoint: Option<PathBuf>,
+    /// CPU time the run had cost before this process (its checkpoint's, [`read_checkpoint`]).
+    cpu_before: f64,
     crash_after_progress: bool,
     /// Sleep after every sample (fault injection `slow:MS`).
     slow: Option<Duration>,
@@ -195,6 +222,7 @@ impl<W: Write> Reporter<W> {
             last: Instant::now() - every,
             every,
             checkpoint: None,
+            cpu_before: 0.0,
             crash_after_progress: false,
             slow: None,
             signalled: None,
@@ -213,6 +241,11 @@ impl<W: Write> Reporter<W> {
 
     fn was_signalled(&self) -> bool {
         self.signal().is_some()
+    }
+
+    /// CPU time spent on the run so far: before this process, and by it.
+    fn cpu_spent(&self) -> f64 {
+        self.cpu_before + cpu_seconds()
     }
 }
 
@@ -254,7 +287,7 @@ impl<W: Write> Hooks for Reporter<W> {
 
     fn checkpoint(&mut self, run: &Run) {
         if let Some(path) = self.checkpoint.clone() {
-            match write_checkpoint(&path, run) {
+            match write_checkpoint(&path, run, self.cpu_spent()) {
                 Ok(()) => self.send(&Message::Checkpoint {
                     t: run.simulation().time(),
                     path: path.display().to_string(),
@@ -468,8 +501,9 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, JobEr
     let mut resumed_from = None;
     let mut run = match &job.checkpoint {
         Some(path) if path.exists() => match read_checkpoint(path, &job.spec) {
-            Ok(run) => {
+            Ok((run, cpu_s)) => {
                 resumed_from = Some(run.simulation().time());
+                rep.cpu_before = cpu_s;
                 run
             }
             Err(e) => {
@@ -491,8 +525,10 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, JobEr
     let results = results.map_err(JobError::of_the_spec)?;
     // A final checkpoint lets a finished run be extended later; an interrupted one continues
     // from it.
+    let cpu_s = rep.cpu_spent();
     if let Some(path) = &job.checkpoint {
-        write_checkpoint(path, &run).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
+        write_checkpoint(path, &run, cpu_s)
+            .map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
     }
     if results.run.stop_reason == engine::results::StopReason::Interrupted {
         return Err(format!(
@@ -503,7 +539,7 @@ fn run_job<W: Write>(line: &str, rep: &mut Reporter<W>) -> Result<Message, JobEr
     }
     Ok(Message::Result {
         results: Box::new(results),
-        provenance: Provenance::of_this_binary(cpu_seconds()),
+        provenance: Provenance::of_this_binary(cpu_s),
     })
 }
 
@@ -580,5 +616,55 @@ mod tests {
             panic!("an older error line no longer parses");
         };
         assert!(!deterministic);
+    }
+
+    /// A checkpoint carries the CPU time spent on its run, and a run resumed from it reports
+    /// that time plus its own (an interrupted run's `cpu_s` counts its attempts, as `wall_s`
+    /// does); a checkpoint written before that was kept reads as 0.
+    #[test]
+    fn a_resumed_run_reports_the_cpu_time_of_the_attempts_before_it() {
+        let dir = std::env::temp_dir().join(format!("cpu-ckpt-{}", std::process::id()));
+        let path = dir.join("r.ckpt");
+        let spec = RunSpec::from_toml_str(
+            "[system]\nn_total = 20\nn_b = 5\n[run]\nwarmup = 1.0\nduration = 2.0\n",
+        )
+        .unwrap();
+        let run = Run::new(&spec).unwrap();
+        write_checkpoint(&path, &run, 1000.25).unwrap();
+        let (_, cpu_s) = read_checkpoint(&path, &spec).unwrap();
+        assert_eq!(cpu_s, 1000.25);
+
+        let job = Job {
+            schema_version: SCHEMA_VERSION,
+            run_id: "r".into(),
+            attempt: 2,
+            spec: spec.clone(),
+            checkpoint: Some(path.clone()),
+        };
+        let mut out = Vec::new();
+        let mut rep = Reporter::new(&mut out, Duration::from_secs(1));
+        let Ok(Message::Result { provenance, .. }) =
+            run_job(&serde_json::to_string(&job).unwrap(), &mut rep)
+        else {
+            panic!("no result");
+        };
+        let own = cpu_seconds();
+        assert!(
+            provenance.cpu_s >= 1000.25 && provenance.cpu_s <= 1000.25 + own,
+            "{} (this process: {own} s)",
+            provenance.cpu_s
+        );
+        // Its final checkpoint carries the total, for an extension.
+        let (_, cpu_s) = read_checkpoint(&path, &spec).unwrap();
+        assert_eq!(cpu_s, provenance.cpu_s);
+
+        // A checkpoint of an older worker: no comment.
+        let file = std::fs::File::create(&path).unwrap();
+        let mut enc = flate2::write::GzEncoder::new(file, Compression::fast());
+        enc.write_all(&run.checkpoint()).unwrap();
+        enc.finish().unwrap();
+        let (_, cpu_s) = read_checkpoint(&path, &spec).unwrap();
+        assert_eq!(cpu_s, 0.0);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
