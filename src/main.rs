@@ -171,10 +171,16 @@ enum Command {
     /// Run one simulation in this process (no database) and print its results.
     ///
     /// SPEC is a run spec in TOML (or JSON when it ends in .json); every key not given
-    /// takes the paper's default. See DESIGN.md §3 for the keys.
+    /// takes the paper's default. `study run --defaults` prints every key with its default
+    /// (the same keys make a study file's [base], [grid] and [[cases]]).
     Run {
         /// The run spec.
-        spec: PathBuf,
+        #[arg(required_unless_present = "defaults")]
+        spec: Option<PathBuf>,
+        /// Print every run-spec key with its default value (a valid spec, every observable
+        /// on) and exit.
+        #[arg(long, conflicts_with_all = ["json", "quiet"])]
+        defaults: bool,
         /// Print the results as one JSON object (schema_version, run, scalars, ...).
         #[arg(long)]
         json: bool,
@@ -432,7 +438,16 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Run { spec, json, quiet } => {
+        Command::Run {
+            spec,
+            json,
+            quiet,
+            defaults,
+        } => {
+            let Some(spec) = spec.filter(|_| !defaults) else {
+                print!("{}", single::defaults_toml());
+                return Ok(());
+            };
             let spec = single::read_spec(&spec)?;
             let results = single::run_spec(&spec, quiet)?;
             if json {

@@ -1192,7 +1192,10 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
     let empty = d.path("empty.db");
     std::fs::write(&empty, b"").unwrap();
     for (path, expect) in [
-        (d.dir.path().to_path_buf(), "a directory, not a database file"),
+        (
+            d.dir.path().to_path_buf(),
+            "a directory, not a database file",
+        ),
         (PathBuf::from("/dev/null"), "not a regular file"),
         (empty.clone(), "not a study database (it is empty"),
     ] {

@@ -7,6 +7,39 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::Path;
 
+/// Every run-spec key with its default value, as a TOML run spec (`study run --defaults`):
+/// the floor written out, and every observable with its default settings. An observable is
+/// measured only when its table is present, so a spec keeps only the ones it wants; any key
+/// left out takes the value shown. The same keys make a study file's `[base]`, `[grid]` and
+/// `[[cases]]` (dotted: `system.alpha_b`).
+pub fn defaults_toml() -> String {
+    use engine::spec::{Floor, Observables};
+    let spec = RunSpec {
+        floor: Some(Floor::default()),
+        observables: Observables {
+            profiles: Some(Default::default()),
+            pair_correlation: Some(Default::default()),
+            radial_temperature: Some(Default::default()),
+            excess_mass: Some(Default::default()),
+            snapshot: Some(Default::default()),
+            collisions: Some(Default::default()),
+        },
+        ..RunSpec::default()
+    };
+    let body = toml::to_string(&spec).expect("a run spec always serialises");
+    format!(
+        "# Every run-spec key and its default (`study run --defaults`). Keys left out of a\n\
+         # spec take these values; an observable is measured only if its table is present.\n\
+         # floor.waveform: \"biparabolic\", \"sine\" or \"static\"; collapse.model: \"tc\",\n\
+         # \"velocity\" or \"none\". Unset unless given:\n\
+         #   system.alpha_ab = 0.9          A-B restitution; unset: (alpha_a + alpha_b)/2\n\
+         #   system.height = 50.0           periodic in z too, no floor, gravity = 0 ([floor] absent)\n\
+         #   run.target_error = {{ delta = 0.005 }}   stop once each named scalar's error is\n\
+         #                                  below it (delta needs observables.profiles)\n\n\
+         {body}"
+    )
+}
+
 /// Reads and validates a run spec (TOML, or JSON if the file ends in `.json`).
 pub fn read_spec(path: &Path) -> Result<RunSpec, Failure> {
     let text = std::fs::read_to_string(path).map_err(|e| Failure::input(path, e))?;
@@ -95,4 +128,35 @@ pub fn format_results(r: &Results) -> String {
         line("warning", w.clone());
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `study run --defaults` is a valid spec equal to the default one but for the floor
+    /// written out and every observable on, so each key it shows is a key a spec takes.
+    #[test]
+    fn the_defaults_are_a_valid_spec_of_the_default_values() {
+        let spec = RunSpec::from_toml_str(&defaults_toml()).unwrap();
+        spec.validate().unwrap();
+        let default = RunSpec::default();
+        assert_eq!(spec.system, default.system);
+        assert_eq!(spec.run, default.run);
+        assert_eq!(spec.collapse, default.collapse);
+        assert_eq!(spec.floor(), default.floor());
+        let o = &spec.observables;
+        assert!(
+            o.profiles.is_some() && o.pair_correlation.is_some() && o.radial_temperature.is_some()
+        );
+        assert!(o.excess_mass.is_some() && o.snapshot.is_some() && o.collisions.is_some());
+        // The optional keys its header shows are keys a spec takes.
+        for extra in [
+            "[system]\nalpha_ab = 0.9\n[run]\ntarget_error = { delta = 0.005 }\n\
+             [observables]\nprofiles = {}\n",
+            "[system]\nheight = 50.0\ngravity = 0.0\n",
+        ] {
+            RunSpec::from_toml_str(extra).unwrap().validate().unwrap();
+        }
+    }
 }
