@@ -804,11 +804,13 @@ fn a_crashing_worker_is_retried_and_a_hopeless_one_fails_with_its_error() {
         ),
         "state,attempts,count(*)\npending,0,8\n"
     );
-    study()
-        .args(["resume", "tiny", "-q", "--db"])
-        .arg(&db2)
-        .assert()
-        .success();
+    let out = on(&db2, &["resume", "tiny"]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("0 new, 0 to extend, 8 unchanged, 8 of them pending, run now"),
+        "{err}"
+    );
     assert_eq!(
         query(&db2, "SELECT state, count(*) FROM runs GROUP BY 1"),
         "state,count(*)\ndone,8\n"
@@ -1002,6 +1004,21 @@ fn a_longer_duration_extends_finished_runs_to_the_results_of_a_longer_run() {
         "{err}"
     );
     assert_eq!(results(&db), results(&fresh));
+    // A dry run says it too.
+    let dry = study()
+        .args(["submit", "--dry-run", "--db"])
+        .arg(&db)
+        .arg(&short)
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&dry.stdout).contains(
+            "nothing to run: every run is recorded, and none is pending \
+             (8 finished with a longer duration than asked would be kept)"
+        ),
+        "{}",
+        String::from_utf8_lossy(&dry.stdout)
+    );
 }
 
 #[test]

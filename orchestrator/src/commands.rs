@@ -89,11 +89,16 @@ fn submit_study(
     }
     if !opts.quiet {
         eprintln!(
-            "study {name}: {} runs ({} new, {} to extend, {} unchanged{}{}{})",
+            "study {name}: {} runs ({} new, {} to extend, {} unchanged{}{}{}{})",
             study.runs.len(),
             plan.new.len(),
             plan.extend.len(),
             plan.unchanged,
+            if plan.pending > 0 {
+                format!(", {} of them pending, run now", plan.pending)
+            } else {
+                String::new()
+            },
             if plan.longer > 0 {
                 format!(
                     ", {} of them finished with a longer duration than asked, kept",
@@ -222,8 +227,16 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
         );
         work.push(r);
     }
+    let longer = if plan.longer > 0 {
+        format!(
+            " ({} finished with a longer duration than asked would be kept)",
+            plan.longer
+        )
+    } else {
+        String::new()
+    };
     if work.is_empty() {
-        println!("nothing to run: every run is recorded, and none is pending");
+        println!("nothing to run: every run is recorded, and none is pending{longer}");
         return Ok(());
     }
     let work: Vec<estimate::Work> = work
@@ -248,7 +261,7 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
         }
     };
     println!(
-        "{} runs to run ({} new, {} to extend, {} pending); estimated cost {} of CPU, {} of wall with \
+        "{} runs to run ({} new, {} to extend, {} pending){longer}; estimated cost {} of CPU, {} of wall with \
          {workers} workers on an idle machine ({probed} probed at the start of a run; a \
          settled bed collides more often, up to {}× as often; runs with target errors may stop sooner)",
         work.len(),

@@ -323,6 +323,9 @@ pub struct SubmitPlan {
     /// Of the unchanged, finished runs that measured longer than the file now asks: kept
     /// as they are (the duration is not part of a run's identity).
     pub longer: usize,
+    /// Of the unchanged, runs still pending (an interrupted or failed-and-retried sweep's):
+    /// a submit or resume runs them, from their checkpoints.
+    pub pending: usize,
     /// Runs of this study no longer in its file.
     pub orphaned: usize,
     /// The file the study was last submitted from, when this submit's is another file with
@@ -376,6 +379,7 @@ pub fn plan(conn: &Connection, file: &Path, study: &Study) -> Result<SubmitPlan,
                 } else {
                     plan.unchanged += 1;
                     plan.longer += usize::from(state == "done" && r.spec.run.duration < duration);
+                    plan.pending += usize::from(state == "pending");
                 }
             }
         }
