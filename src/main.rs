@@ -179,7 +179,7 @@ enum Command {
         spec: Option<PathBuf>,
         /// Print every run-spec key with its default value (a valid spec, every observable
         /// on) and exit.
-        #[arg(long, conflicts_with_all = ["json", "quiet"])]
+        #[arg(long, conflicts_with_all = ["spec", "json", "quiet"])]
         defaults: bool,
         /// Print the results as one JSON object (schema_version, run, scalars, ...).
         #[arg(long)]

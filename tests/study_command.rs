@@ -292,6 +292,16 @@ fn submit(dir: &Dir, file: &Path, db: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// `study submit --dry-run`: what a submit would do, without running or recording anything.
+fn dry_run(file: &Path, db: &Path) -> std::process::Output {
+    study()
+        .args(["submit", "--dry-run", "--db"])
+        .arg(db)
+        .arg(file)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn submit_then_status_then_query() {
     let d = Dir::new();
@@ -1005,12 +1015,7 @@ fn a_longer_duration_extends_finished_runs_to_the_results_of_a_longer_run() {
     );
     assert_eq!(results(&db), results(&fresh));
     // A dry run says it too.
-    let dry = study()
-        .args(["submit", "--dry-run", "--db"])
-        .arg(&db)
-        .arg(&short)
-        .output()
-        .unwrap();
+    let dry = dry_run(&short, &db);
     assert!(
         String::from_utf8_lossy(&dry.stdout).contains(
             "nothing to run: every run is recorded, and none is pending \
@@ -1041,12 +1046,7 @@ fn runs_dropped_from_the_file_are_orphaned_not_deleted() {
             "{err}"
         );
     };
-    let dry = study()
-        .args(["submit", "--dry-run", "--db"])
-        .arg(&db)
-        .arg(&b)
-        .output()
-        .unwrap();
+    let dry = dry_run(&b, &db);
     assert!(dry.status.success());
     warned(&dry);
     let said = String::from_utf8_lossy(&dry.stderr);
@@ -1226,15 +1226,31 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
             );
         }
     }
+    // To a dry run (a submit), an empty file is a database with no runs yet.
+    let out = dry_run(&d.path("ok.toml"), &empty);
+    assert!(
+        out.status.success() && String::from_utf8_lossy(&out.stdout).contains("(new)"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(std::fs::metadata(&empty).unwrap().len(), 0);
-    let out = study()
-        .args(["submit", "--db"])
-        .arg(d.dir.path())
-        .arg(d.path("ok.toml"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("a directory"));
+    for backend in ["local", "slurm"] {
+        let out = study()
+            .current_dir(d.dir.path())
+            .args(["submit", "--backend", backend, "--db"])
+            .arg(d.dir.path())
+            .arg(d.path("ok.toml"))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{backend}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("a directory"),
+            "{backend}"
+        );
+        // Refused before a Slurm spool is made beside it.
+        let spool = format!("{}.spool", d.dir.path().display());
+        assert!(!Path::new(&spool).exists(), "{spool}");
+    }
     // The commands without a database refuse --db rather than ignore it, before running.
     for args in [
         vec!["run", "spec.toml"],
@@ -1256,12 +1272,7 @@ fn dry_run_lists_the_runs_with_ids_seeds_and_a_cost() {
     let d = Dir::new();
     let file = d.write("tiny.toml", &tiny(20.0));
     let db = d.path("s.db");
-    let out = study()
-        .args(["submit", "--dry-run", "--db"])
-        .arg(&db)
-        .arg(&file)
-        .output()
-        .unwrap();
+    let out = dry_run(&file, &db);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert_eq!(

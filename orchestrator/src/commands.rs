@@ -66,6 +66,8 @@ fn submit_study(
     opts: &SubmitOptions,
 ) -> Result<(), Failure> {
     let name = &study.header.name;
+    // A --db that cannot be a database is said before a Slurm spool is made beside it.
+    db::require_a_file(db_path)?;
     // `[slurm]` is validated whatever the backend, so a mistake in it is found at once.
     let resources = slurm::resources(study, file, &opts.slurm)?;
     let target = match opts.backend {
@@ -170,8 +172,13 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
     // too, each from its checkpoint (its simulated time, put back to that checkpoint's when
     // its attempt ended: migrations/0011).
     let mut pending = std::collections::BTreeSet::new();
-    let plan = if db_path.exists() {
-        let conn = db::open_read_only(db_path)?;
+    // A database not there yet, or an empty file, holds no runs: every run is new.
+    let conn = if db_path.exists() {
+        db::open_read_only_unless_empty(db_path)?
+    } else {
+        None
+    };
+    let plan = if let Some(conn) = conn {
         let plan = db::plan(&conn, file, study).map_err(sql_err(db_path))?;
         if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");
@@ -523,7 +530,7 @@ pub fn status(name: Option<&str>, db_path: &Path, json: bool) -> Result<(), Fail
             println!(
                 "  {} {} the model's regime (a collapse, a solid layer: see its warnings): SELECT r.id, \
                  json_extract(r.results, '$.warnings') FROM runs r JOIN study_runs s ON s.run_id = r.id \
-                 WHERE s.study = '{}' AND r.warnings > 0",
+                 WHERE s.study = '{}' AND s.active = 1 AND r.warnings > 0",
                 s.warned,
                 if s.warned == 1 {
                     "run left"

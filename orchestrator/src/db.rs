@@ -193,7 +193,7 @@ fn require_exists(path: &Path) -> Result<(), Failure> {
 }
 
 /// Refuses a path that exists but is not a regular file (a directory, a device).
-fn require_a_file(path: &Path) -> Result<(), Failure> {
+pub fn require_a_file(path: &Path) -> Result<(), Failure> {
     match std::fs::metadata(path) {
         Ok(m) if !m.is_file() => Err(Failure::input(
             path,
@@ -209,6 +209,18 @@ fn require_a_file(path: &Path) -> Result<(), Failure> {
 
 /// Opens an existing database read-only (status, query, export): never blocks a writer.
 pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
+    open_read_only_unless_empty(path)?.ok_or_else(|| {
+        // Empty (no schema at all): nothing to read, and a reader does not create one.
+        Failure::input(
+            path,
+            "not a study database (it is empty: submit a study to it first)",
+        )
+    })
+}
+
+/// As [`open_read_only`], but an empty file (SQLite's, or zero bytes: no schema yet) is
+/// `None`, for a dry run, to which it is a database with no runs.
+pub fn open_read_only_unless_empty(path: &Path) -> Result<Option<Connection>, Failure> {
     require_exists(path)?;
     let conn = Connection::open_with_flags(
         path,
@@ -227,18 +239,14 @@ pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
         return Err(newer(path, version));
     }
     if version == 0 {
-        // Empty (no schema at all): nothing to read, and a reader does not create one.
-        return Err(Failure::input(
-            path,
-            "not a study database (it is empty: submit a study to it first)",
-        ));
+        return Ok(None);
     }
     if (version as usize) < MIGRATIONS.len() {
         if !is_read_only(path) {
             // An older schema: upgrade it once (a short write), then read.
             drop(conn);
             drop(open(path)?);
-            return open_read_only(path);
+            return open_read_only_unless_empty(path);
         }
         // An archive that cannot be written: read it as it is. The figure views are from
         // the first migrations; what came later is missing, and said.
@@ -256,7 +264,7 @@ pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
     }
     conn.pragma_update(None, "query_only", "ON")
         .map_err(|e| db_error(path, e))?;
-    Ok(conn)
+    Ok(Some(conn))
 }
 
 fn newer(path: &Path, version: i64) -> Failure {

@@ -33,9 +33,11 @@ pub fn defaults_toml() -> String {
          # floor.waveform: \"biparabolic\", \"sine\" or \"static\"; collapse.model: \"tc\",\n\
          # \"velocity\" or \"none\". Unset unless given:\n\
          #   system.alpha_ab = 0.9          A-B restitution; unset: (alpha_a + alpha_b)/2\n\
-         #   system.height = 50.0           periodic in z too, no floor, gravity = 0 ([floor] absent)\n\
+         #   system.height = 50.0           periodic in z too: remove [floor], set gravity = 0\n\
          #   run.target_error = {{ delta = 0.005 }}   stop once each named scalar's error is\n\
-         #                                  below it (delta needs observables.profiles)\n\n\
+         #                                  below it (delta needs observables.profiles)\n\
+         # run.seed in a study file: leave it out, and each run's seed comes from its id;\n\
+         # written, every point's replicas take seed, seed + 1, ... (the same at every point).\n\n\
          {body}"
     )
 }
@@ -154,9 +156,18 @@ mod tests {
         for extra in [
             "[system]\nalpha_ab = 0.9\n[run]\ntarget_error = { delta = 0.005 }\n\
              [observables]\nprofiles = {}\n",
-            "[system]\nheight = 50.0\ngravity = 0.0\n",
         ] {
             RunSpec::from_toml_str(extra).unwrap().validate().unwrap();
         }
+        // The height hint, followed on the printed spec itself: no floor, no gravity.
+        let mut printed: toml::Table = defaults_toml().parse().unwrap();
+        printed.remove("floor");
+        let system = printed["system"].as_table_mut().unwrap();
+        system.insert("gravity".into(), 0.0.into());
+        system.insert("height".into(), 50.0.into());
+        RunSpec::from_toml_value(toml::Value::Table(printed))
+            .unwrap()
+            .validate()
+            .unwrap();
     }
 }

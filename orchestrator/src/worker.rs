@@ -174,9 +174,11 @@ pub fn read_checkpoint(path: &Path, spec: &RunSpec) -> Result<(Run, f64), String
             std::str::from_utf8(c)
                 .ok()?
                 .strip_prefix(CPU_COMMENT)?
-                .parse()
+                .parse::<f64>()
                 .ok()
         })
+        // A damaged comment (NaN, infinite, negative) counts as no earlier CPU time.
+        .filter(|t| t.is_finite() && *t >= 0.0)
         .unwrap_or(0.0);
     let run = Run::restore(&bytes, spec).map_err(|e| e.to_string())?;
     Ok((run, cpu_s))
@@ -623,8 +625,8 @@ mod tests {
     /// does); a checkpoint written before that was kept reads as 0.
     #[test]
     fn a_resumed_run_reports_the_cpu_time_of_the_attempts_before_it() {
-        let dir = std::env::temp_dir().join(format!("cpu-ckpt-{}", std::process::id()));
-        let path = dir.join("r.ckpt");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.ckpt");
         let spec = RunSpec::from_toml_str(
             "[system]\nn_total = 20\nn_b = 5\n[run]\nwarmup = 1.0\nduration = 2.0\n",
         )
@@ -665,6 +667,11 @@ mod tests {
         enc.finish().unwrap();
         let (_, cpu_s) = read_checkpoint(&path, &spec).unwrap();
         assert_eq!(cpu_s, 0.0);
-        std::fs::remove_dir_all(&dir).unwrap();
+        // A damaged comment counts as no earlier time, not as NaN or a negative time.
+        for bad in [f64::NAN, f64::INFINITY, -5.0] {
+            write_checkpoint(&path, &run, bad).unwrap();
+            let (_, cpu_s) = read_checkpoint(&path, &spec).unwrap();
+            assert_eq!(cpu_s, 0.0, "{bad}");
+        }
     }
 }
