@@ -22,6 +22,9 @@ use std::sync::mpsc as std_mpsc;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
 use tokio::sync::{mpsc, oneshot, watch};
+use work::Work;
+
+mod work;
 
 /// How a sweep is run.
 #[derive(Debug, Clone)]
@@ -139,6 +142,13 @@ pub async fn sweep(
     let already_done = total.saturating_sub(todo.len());
     let writer = Writer::start(conn);
     let mut queue: VecDeque<Todo> = todo.into();
+    // The overall bar counts simulated time (its ETA follows the heartbeats); its message
+    // counts runs.
+    let mut work = Work::default();
+    for r in &queue {
+        work.add(&r.id, r.resume_time, run_end(&r.spec));
+    }
+    let mut finished = already_done;
 
     let tty = std::io::stderr().is_terminal() && !opts.quiet;
     let bars = MultiProgress::with_draw_target(if tty {
@@ -146,16 +156,19 @@ pub async fn sweep(
     } else {
         ProgressDrawTarget::hidden()
     });
-    let overall = bars.add(ProgressBar::new(total as u64));
-    overall.set_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:30}] {pos}/{len} runs  elapsed {elapsed}  eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+    let runs_message = |finished: usize| format!("{finished}/{total} runs");
+    let overall = bars.add(
+        ProgressBar::new(work.total().ceil() as u64)
+            .with_style(
+                ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {msg}  elapsed {elapsed}  eta {eta}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            )
+            .with_prefix(study.to_string())
+            .with_message(runs_message(finished)),
     );
-    overall.set_prefix(study.to_string());
-    overall.set_position(already_done as u64);
     let worker_style = ProgressStyle::with_template("  {prefix} [{bar:20}] t = {pos}/{len} {msg}")
         .expect("valid template")
         .progress_chars("=> ");
@@ -185,9 +198,7 @@ pub async fn sweep(
                 Ok(None) => continue,
                 Err(e) => return Err(Failure::Runtime(format!("claiming {}: {e}", run.id))),
             };
-            let bar = bars.add(ProgressBar::new(
-                (run.spec.run.warmup + run.spec.run.duration).max(1.0) as u64,
-            ));
+            let bar = bars.add(ProgressBar::new(run_end(&run.spec).max(1.0) as u64));
             bar.set_style(worker_style.clone());
             bar.set_prefix(run.id[..8].to_string());
             worker_bars.insert(run.id.clone(), bar);
@@ -229,6 +240,8 @@ pub async fn sweep(
                     bar.set_length(p.t_end.max(1.0) as u64);
                     bar.set_position(p.beat.t as u64);
                 }
+                work.reach(&p.id, p.beat.t, p.beat.resume_from);
+                overall.set_position(work.done() as u64);
                 let due = last_beat.get(&p.id).is_none_or(|t| t.elapsed() > Duration::from_secs(2));
                 if due {
                     last_beat.insert(p.id.clone(), Instant::now());
@@ -256,9 +269,12 @@ pub async fn sweep(
                             .await
                             .map_err(|e| Failure::Runtime(format!("storing {id}: {e}")))?;
                         done += 1;
-                        overall.inc(1);
+                        finished += 1;
+                        work.finish(&id);
+                        overall.set_position(work.done() as u64);
+                        overall.set_message(runs_message(finished));
                         if !tty && !opts.quiet {
-                            eprintln!("[{}/{}] done {id} ({wall:.1} s of wall time in all)", overall.position(), total);
+                            eprintln!("[{finished}/{total}] done {id} ({wall:.1} s of wall time in all)");
                         }
                     }
                     Outcome::Failed { error, deterministic, resume_from } => {
@@ -276,10 +292,15 @@ pub async fn sweep(
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                         if attempt < max && stopped.is_none() {
                             tracing::warn!("run {id} attempt {attempt} failed, retrying: {error}");
+                            work.back_to_checkpoint(&id, resume_from);
+                            overall.set_position(work.done() as u64);
                             queue.push_back(retry);
                         } else {
                             failed += 1;
-                            overall.inc(1);
+                            finished += 1;
+                            work.finish(&id);
+                            overall.set_position(work.done() as u64);
+                            overall.set_message(runs_message(finished));
                             let line = if deterministic {
                                 format!("failed {id} (not retried: the spec itself fails): {error}")
                             } else {
@@ -297,6 +318,8 @@ pub async fn sweep(
                             .call(move |c| db::end_attempt(c, &key, claim, Ending::Interrupted, resume_from))
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
+                        work.back_to_checkpoint(&id, resume_from);
+                        overall.set_position(work.done() as u64);
                     }
                 }
             }
@@ -326,6 +349,11 @@ pub async fn sweep(
         stopped,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The simulated time at which a run ends: its warm-up and its duration.
+fn run_end(spec: &engine::RunSpec) -> f64 {
+    spec.run.warmup + spec.run.duration
 }
 
 /// Runs one worker process to its end.

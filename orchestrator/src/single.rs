@@ -153,12 +153,9 @@ mod tests {
         );
         assert!(o.excess_mass.is_some() && o.snapshot.is_some() && o.collisions.is_some());
         // The optional keys its header shows are keys a spec takes.
-        for extra in [
-            "[system]\nalpha_ab = 0.9\n[run]\ntarget_error = { delta = 0.005 }\n\
-             [observables]\nprofiles = {}\n",
-        ] {
-            RunSpec::from_toml_str(extra).unwrap().validate().unwrap();
-        }
+        let extra = "[system]\nalpha_ab = 0.9\n[run]\ntarget_error = { delta = 0.005 }\n\
+                     [observables]\nprofiles = {}\n";
+        RunSpec::from_toml_str(extra).unwrap().validate().unwrap();
         // The height hint, followed on the printed spec itself: no floor, no gravity.
         let mut printed: toml::Table = defaults_toml().parse().unwrap();
         printed.remove("floor");
