@@ -38,7 +38,17 @@ fn main() {
     };
     println!("cargo:rustc-env=STUDY_BUILD={build}");
     println!("cargo:rerun-if-env-changed=CARGO_ENCODED_RUSTFLAGS");
-    for p in ["../.git/HEAD", "../.git/index"] {
+    // A commit or a `git add` changes HEAD or the index; an edit not yet added changes only
+    // the sources, which are watched too, so that "-dirty" is said of every binary built
+    // from uncommitted sources (a directory is scanned whole).
+    for p in [
+        "../.git/HEAD",
+        "../.git/index",
+        "src",
+        "../engine/src",
+        "../src",
+        "../migrations",
+    ] {
         println!("cargo:rerun-if-changed={p}");
     }
 }

@@ -1233,6 +1233,27 @@ fn bad_input_is_one_line_with_status_2_and_leaves_the_database_unchanged() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let out = study()
+        .current_dir(d.dir.path())
+        .env("STUDY_SLURM_MAX_ARRAY_SIZE", "1001")
+        .args([
+            "submit",
+            "--backend",
+            "slurm",
+            "--time",
+            "1:00:00",
+            "--dry-run",
+            "--db",
+        ])
+        .arg(&empty)
+        .arg(d.path("ok.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && String::from_utf8_lossy(&out.stdout).contains("runs to submit"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(std::fs::metadata(&empty).unwrap().len(), 0);
     for backend in ["local", "slurm"] {
         let out = study()

@@ -654,15 +654,15 @@ pub struct Todo {
     pub spec: engine::RunSpec,
     pub attempts: i64,
     pub checkpoint: Option<String>,
-    /// Where its next attempt starts (`resume_time`: its checkpoint's simulated time, 0
-    /// for a run not yet started).
+    /// Where its next attempt starts (`resume_time`: its checkpoint's simulated time; a
+    /// run last ended before migration 0011 has only `simulated_time`; 0 for a new run).
     pub resume_time: f64,
 }
 
 /// The pending runs of a study (active links), in a stable order.
 pub fn pending(conn: &Connection, study: &str) -> rusqlite::Result<Vec<Todo>> {
     let mut q = conn.prepare(
-        "SELECT r.id, r.spec, r.attempts, r.checkpoint, coalesce(r.resume_time, 0) FROM runs r
+        "SELECT r.id, r.spec, r.attempts, r.checkpoint, coalesce(r.resume_time, r.simulated_time, 0) FROM runs r
          JOIN study_runs s ON s.run_id = r.id
          WHERE s.study = ?1 AND s.active = 1 AND r.state = 'pending'
          ORDER BY r.point, r.replica",

@@ -195,7 +195,12 @@ pub async fn sweep(
             let id = run.id.clone();
             let claim = match writer.call(move |c| db::claim(c, &id, owner)).await {
                 Ok(Some(a)) => a,
-                Ok(None) => continue,
+                Ok(None) => {
+                    // Another sweep claimed it first: not this sweep's work.
+                    work.remove(&run.id);
+                    overall.set_length(work.total().ceil() as u64);
+                    continue;
+                }
                 Err(e) => return Err(Failure::Runtime(format!("claiming {}: {e}", run.id))),
             };
             let bar = bars.add(ProgressBar::new(run_end(&run.spec).max(1.0) as u64));
@@ -290,11 +295,15 @@ pub async fn sweep(
                             })
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
-                        if attempt < max && stopped.is_none() {
-                            tracing::warn!("run {id} attempt {attempt} failed, retrying: {error}");
+                        if attempt < max {
+                            // Pending again (end_attempt): retried now, or, once the sweep
+                            // is stopping, left for a resume as a stopped run is.
                             work.back_to_checkpoint(&id, resume_from);
-                            overall.set_position(work.done() as u64);
-                            queue.push_back(retry);
+                            overall.set_length(work.total().ceil() as u64);
+                            if stopped.is_none() {
+                                tracing::warn!("run {id} attempt {attempt} failed, retrying: {error}");
+                                queue.push_back(retry);
+                            }
                         } else {
                             failed += 1;
                             finished += 1;
@@ -319,7 +328,7 @@ pub async fn sweep(
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                         work.back_to_checkpoint(&id, resume_from);
-                        overall.set_position(work.done() as u64);
+                        overall.set_length(work.total().ceil() as u64);
                     }
                 }
             }

@@ -181,8 +181,13 @@ pub fn dry_run(
     let err = |e: rusqlite::Error| Failure::Runtime(format!("{}: {e}", db_path.display()));
     let mut runs: Vec<&crate::studyfile::PlannedRun> = study.runs.iter().collect();
     runs.sort_by(|a, b| (&a.point, a.replica).cmp(&(&b.point, b.replica)));
-    let ids: Vec<String> = if db_path.exists() {
-        let conn = db::open_read_only(db_path)?;
+    // A database not there yet, or an empty file, holds no runs: every run is submitted.
+    let conn = if db_path.exists() {
+        db::open_read_only_unless_empty(db_path)?
+    } else {
+        None
+    };
+    let ids: Vec<String> = if let Some(conn) = conn {
         let plan = db::plan(&conn, file, study).map_err(err)?;
         if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");

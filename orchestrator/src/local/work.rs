@@ -3,6 +3,10 @@
 //! new run) to its end (warm-up + duration); the heartbeats advance it. An ETA from this
 //! follows the simulation from the first heartbeats, where one counted in whole runs waits
 //! for the first run to end (the first runs of a study end together, one per worker).
+//!
+//! Work done never goes down: an attempt that is lost after its checkpoint adds what it had
+//! done past it to the work to do (the bar grows longer rather than going back, and its rate
+//! stays the one measured).
 
 use std::collections::HashMap;
 
@@ -16,6 +20,8 @@ struct Span {
     /// (its last checkpoint).
     reached: f64,
     resume: f64,
+    /// Simulated time done by attempts lost past their checkpoint: done, and to do again.
+    lost: f64,
 }
 
 impl Span {
@@ -40,19 +46,28 @@ impl Work {
             end,
             reached: start,
             resume: start,
+            lost: 0.0,
         };
         self.runs.insert(id.to_string(), span);
     }
 
-    /// Simulated time the sweep set out to do.
-    pub(crate) fn total(&self) -> f64 {
-        self.runs.values().map(|s| s.end - s.start).sum()
+    /// Another sweep claimed the run first: it is not this sweep's work.
+    pub(crate) fn remove(&mut self, id: &str) {
+        self.runs.remove(id);
     }
 
-    /// Simulated time done so far (a run's progress past its latest checkpoint counts until
-    /// its attempt is lost; see [`Work::back_to_checkpoint`]).
+    /// Simulated time the sweep has to do: what it set out to, and what lost attempts did
+    /// past their checkpoints.
+    pub(crate) fn total(&self) -> f64 {
+        self.runs.values().map(|s| s.end - s.start + s.lost).sum()
+    }
+
+    /// Simulated time done so far, lost attempts' included.
     pub(crate) fn done(&self) -> f64 {
-        self.runs.values().map(|s| s.reached - s.start).sum()
+        self.runs
+            .values()
+            .map(|s| s.reached - s.start + s.lost)
+            .sum()
     }
 
     /// A heartbeat: the attempt is at `t`, and would resume from `resume_from`.
@@ -73,6 +88,7 @@ impl Work {
             if let Some(r) = resume_from {
                 s.resume = s.clamp(r);
             }
+            s.lost += (s.reached - s.resume).max(0.0);
             s.reached = s.resume;
         }
     }
@@ -90,7 +106,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn work_follows_the_heartbeats_and_goes_back_to_a_checkpoint() {
+    fn work_follows_the_heartbeats_and_never_goes_back() {
         let mut w = Work::default();
         w.add("new", 0.0, 100.0);
         // Resumed from its checkpoint at 40: 60 units left.
@@ -99,19 +115,22 @@ mod tests {
         w.reach("new", 30.0, Some(20.0));
         w.reach("resumed", 50.0, Some(40.0));
         assert_eq!(w.done(), 40.0);
-        // A crash: back to the checkpoint at 20 (the worker's last word), then a retry.
+        // A crash: back to the checkpoint at 20 (the worker's last word). The 10 units past
+        // it were done and are to do again: done stays, the total grows.
         w.back_to_checkpoint("new", None);
-        assert_eq!(w.done(), 30.0);
+        assert_eq!((w.done(), w.total()), (40.0, 170.0));
+        // The retry resumes at 20; its first 10 units redo the lost ones.
         w.reach("new", 25.0, Some(20.0));
-        assert_eq!(w.done(), 35.0);
+        assert_eq!(w.done(), 45.0);
         // The end of a run counts all of it (a run stopped early by its target error too).
         w.finish("resumed");
-        assert_eq!(w.done(), 85.0);
+        assert_eq!(w.done(), 95.0);
         // Times outside a run's span are clamped; unknown runs are ignored.
         w.reach("new", 1e9, Some(-5.0));
         w.reach("other", 10.0, None);
-        assert_eq!((w.done(), w.total()), (160.0, 160.0));
-        w.back_to_checkpoint("new", None);
-        assert_eq!(w.done(), 60.0);
+        assert_eq!((w.done(), w.total()), (170.0, 170.0));
+        // A run another sweep claimed first leaves the sweep's work.
+        w.remove("resumed");
+        assert_eq!((w.done(), w.total()), (110.0, 110.0));
     }
 }
