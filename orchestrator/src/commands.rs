@@ -332,6 +332,37 @@ pub struct FailedRun {
     pub error: Option<String>,
 }
 
+/// Seconds to the end of study `name` before any of its runs has finished (there is no mean
+/// wall time per run yet): the simulated time still to do over its unfinished runs (each from
+/// its `simulated_time` to warm-up + duration) over `parallel` times the mean rate of its
+/// running first attempts (simulated time over wall time since the attempt started, from 0;
+/// a later attempt's start in simulated time is not kept). `None` if no first attempt has
+/// run for a second and reported.
+fn eta_from_rates(
+    conn: &Connection,
+    name: &str,
+    parallel: f64,
+    now: f64,
+) -> rusqlite::Result<Option<f64>> {
+    let (rate, remaining): (Option<f64>, Option<f64>) = conn.query_row(
+        "SELECT
+            (SELECT avg(r.simulated_time / (?2 - a.started))
+             FROM study_runs s JOIN runs r ON r.id = s.run_id
+             JOIN attempts a ON a.run_id = r.id AND a.attempt = 1 AND a.ended IS NULL
+             WHERE s.study = ?1 AND s.active = 1 AND r.state = 'running'
+               AND r.simulated_time > 0 AND ?2 - a.started >= 1),
+            (SELECT sum(max(0, json_extract(r.spec, '$.run.warmup') + r.duration
+                               - coalesce(r.simulated_time, 0)))
+             FROM study_runs s JOIN runs r ON r.id = s.run_id
+             WHERE s.study = ?1 AND s.active = 1 AND r.state IN ('pending', 'running'))",
+        params![name, now],
+        |r| Ok((r.get(0)?, r.get(1)?)),
+    )?;
+    Ok(rate
+        .filter(|r| *r > 0.0)
+        .map(|r| remaining.unwrap_or(0.0) / (r * parallel)))
+}
+
 /// The status of one study (one indexed aggregate query, plus the failed runs). Progress
 /// counts a running run, and a pending one that got somewhere (interrupted, resumed from its
 /// checkpoint; or finished and extended to a longer duration), by its simulated time; a run
@@ -398,9 +429,13 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
     let remaining = (counts.get("pending") + counts.get("running") + counts.get("queued")) as f64
         - running_frac;
     // A dead sweep runs nothing: no time to the end.
-    let eta = mean_wall
-        .filter(|_| abandoned.runs < counts.get("running") || counts.get("queued") > 0)
-        .map(|w| remaining.max(0.0) * w / parallel);
+    let live = abandoned.runs < counts.get("running") || counts.get("queued") > 0;
+    let eta = match mean_wall {
+        Some(w) => Some(remaining.max(0.0) * w / parallel).filter(|_| live),
+        // Before any run has finished: from the running runs' simulated time per second.
+        None if live => eta_from_rates(conn, name, parallel, db::now())?,
+        None => None,
+    };
     let mut f = conn.prepare_cached(
         "SELECT r.id, r.attempts, r.last_error FROM study_runs s JOIN runs r ON r.id = s.run_id
          WHERE s.study = ?1 AND s.active = 1 AND r.state = 'failed' ORDER BY r.id",

@@ -1088,4 +1088,27 @@ mod tests {
             status.progress
         );
     }
+
+    /// Before any run has finished, `study status` gives an ETA from the running first
+    /// attempts' simulated time per wall second; a dead sweep's runs give none.
+    #[test]
+    fn status_has_an_eta_before_any_run_finishes() {
+        let (mut conn, id) = one_run();
+        let claim = super::claim(&mut conn, &id, std::process::id())
+            .unwrap()
+            .unwrap();
+        let eta = |conn: &Connection| crate::commands::study_status(conn, "s").unwrap().eta_s;
+        // Started, nothing reported yet: no rate.
+        assert_eq!(eta(&conn), None);
+        // 40 of its 100 units in 10 s: 4 per second, 60 units left, 15 s.
+        heartbeat(&conn, &id, claim, beat(40.0, Some(0.0))).unwrap();
+        conn.execute("UPDATE attempts SET started = ?1", [now() - 10.0])
+            .unwrap();
+        let e = eta(&conn).expect("an ETA");
+        assert!((e - 15.0).abs() < 0.1, "{e}");
+        // The same run held by a sweep that is gone: nothing is running it.
+        conn.execute("UPDATE runs SET owner_pid = ?1", [dead_pid()])
+            .unwrap();
+        assert_eq!(eta(&conn), None);
+    }
 }
