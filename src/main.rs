@@ -442,9 +442,10 @@ fn dispatch(command: Command, db: &std::path::Path) -> Result<(), Failure> {
             spec,
             json,
             quiet,
-            defaults,
+            defaults: _,
         } => {
-            let Some(spec) = spec.filter(|_| !defaults) else {
+            // SPEC is required unless --defaults is given, and refused beside it.
+            let Some(spec) = spec else {
                 print!("{}", single::defaults_toml());
                 return Ok(());
             };

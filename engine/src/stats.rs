@@ -1322,7 +1322,7 @@ fn exponential_extrapolation(levels: &[BlockingLevel], n_samples: f64) -> Option
     let bound = n_samples / 4.0;
     let shape = fit.iter().map(|l| (l.block_size, l.n_blocks)).collect();
     let coarse_grid = coarse_factors(n_samples, shape, || {
-        log_grid(0.05, bound, 1.1)
+        log_grid(WHITE_TAU, bound, 1.1)
             .into_iter()
             .map(|tau| (tau, level_factors(tau)))
             .collect()
@@ -1337,17 +1337,25 @@ fn exponential_extrapolation(levels: &[BlockingLevel], n_samples: f64) -> Option
             consider(&mut best, tau, &level_factors(tau));
         }
     }
-    let (white_chi2, white_amplitude) = misfit(&level_factors(0.05));
+    // White noise: the grid's first τ.
+    let (white_chi2, white_amplitude) = match coarse_grid.first() {
+        Some((_, k)) => misfit(k),
+        None => misfit(&level_factors(WHITE_TAU)),
+    };
     let (amplitude, tau) = if white_chi2 - best.0 >= MIN_FIT_IMPROVEMENT {
         (best.1, best.2)
     } else {
-        (white_amplitude, 0.05)
+        (white_amplitude, WHITE_TAU)
     };
     if !(amplitude > 0.0 && amplitude.is_finite()) {
         return None;
     }
     Some((amplitude.sqrt(), tau * 1.1 > bound))
 }
+
+/// The τ (in samples) of [`exponential_extrapolation`]'s white noise, where its grid starts: a
+/// twentieth of a sample, where every block factor is 1 to within e^{−20}.
+const WHITE_TAU: f64 = 0.05;
 
 /// τ from `from` to `to` (inclusive, to rounding) in steps of `factor`.
 fn log_grid(from: f64, to: f64, factor: f64) -> Vec<f64> {

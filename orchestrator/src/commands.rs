@@ -173,12 +173,7 @@ fn dry_run(study: &Study, file: &Path, db_path: &Path, workers: usize) -> Result
     // its attempt ended: migrations/0011).
     let mut pending = std::collections::BTreeSet::new();
     // A database not there yet, or an empty file, holds no runs: every run is new.
-    let conn = if db_path.exists() {
-        db::open_read_only_unless_empty(db_path)?
-    } else {
-        None
-    };
-    let plan = if let Some(conn) = conn {
+    let plan = if let Some(conn) = db::open_read_only_if_any(db_path)? {
         let plan = db::plan(&conn, file, study).map_err(sql_err(db_path))?;
         if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");
@@ -345,16 +340,18 @@ fn eta_from_rates(
     now: f64,
 ) -> rusqlite::Result<Option<f64>> {
     let (rate, remaining): (Option<f64>, Option<f64>) = conn.query_row(
-        "SELECT
+        &format!(
+            "SELECT
             (SELECT avg(r.simulated_time / (?2 - a.started))
              FROM study_runs s JOIN runs r ON r.id = s.run_id
              JOIN attempts a ON a.run_id = r.id AND a.attempt = 1 AND a.ended IS NULL
              WHERE s.study = ?1 AND s.active = 1 AND r.state = 'running'
                AND r.simulated_time > 0 AND ?2 - a.started >= 1),
-            (SELECT sum(max(0, json_extract(r.spec, '$.run.warmup') + r.duration
-                               - coalesce(r.simulated_time, 0)))
+            (SELECT sum(max(0, {} - coalesce(r.simulated_time, 0)))
              FROM study_runs s JOIN runs r ON r.id = s.run_id
              WHERE s.study = ?1 AND s.active = 1 AND r.state IN ('pending', 'running'))",
+            db::RUN_END
+        ),
         params![name, now],
         |r| Ok((r.get(0)?, r.get(1)?)),
     )?;
@@ -369,7 +366,7 @@ fn eta_from_rates(
 /// whose sweep is gone by its last checkpoint's (`resume_time`).
 pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStatus> {
     // A run held by Slurm whose task has not started yet counts as `queued`.
-    let mut q = conn.prepare_cached(
+    let mut q = conn.prepare_cached(&format!(
         "SELECT s.active,
                 CASE WHEN r.state = 'running' AND r.backend = 'slurm'
                           AND coalesce(r.slurm_state, '') NOT IN
@@ -379,12 +376,12 @@ pub fn study_status(conn: &Connection, name: &str) -> rusqlite::Result<StudyStat
                 count(*), avg(r.wall_s),
                 sum(CASE WHEN r.state = 'running'
                               OR (r.state = 'pending' AND r.simulated_time > 0)
-                    THEN min(1.0, coalesce(r.simulated_time, 0) /
-                         (json_extract(r.spec, '$.run.warmup') + r.duration)) ELSE 0 END),
+                    THEN {} ELSE 0 END),
                 sum(r.warnings > 0)
          FROM study_runs s JOIN runs r ON r.id = s.run_id
          WHERE s.study = ?1 GROUP BY s.active, st",
-    )?;
+        db::run_fraction("coalesce(r.simulated_time, 0)")
+    ))?;
     let mut counts = std::collections::BTreeMap::new();
     let (mut orphaned, mut total, mut running_frac, mut warned) = (0, 0, 0.0, 0);
     let mut mean_wall = None;

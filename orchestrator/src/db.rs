@@ -209,7 +209,8 @@ pub fn require_a_file(path: &Path) -> Result<(), Failure> {
 
 /// Opens an existing database read-only (status, query, export): never blocks a writer.
 pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
-    open_read_only_unless_empty(path)?.ok_or_else(|| {
+    require_exists(path)?;
+    open_read_only_if_any(path)?.ok_or_else(|| {
         // Empty (no schema at all): nothing to read, and a reader does not create one.
         Failure::input(
             path,
@@ -218,10 +219,13 @@ pub fn open_read_only(path: &Path) -> Result<Connection, Failure> {
     })
 }
 
-/// As [`open_read_only`], but an empty file (SQLite's, or zero bytes: no schema yet) is
-/// `None`, for a dry run, to which it is a database with no runs.
-pub fn open_read_only_unless_empty(path: &Path) -> Result<Option<Connection>, Failure> {
-    require_exists(path)?;
+/// As [`open_read_only`], but no database yet (no file, or an empty one: SQLite's, or zero
+/// bytes) is `None`: to a dry run, a database with no runs.
+pub fn open_read_only_if_any(path: &Path) -> Result<Option<Connection>, Failure> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    require_a_file(path)?;
     let conn = Connection::open_with_flags(
         path,
         OpenFlags::SQLITE_OPEN_READ_ONLY
@@ -246,7 +250,7 @@ pub fn open_read_only_unless_empty(path: &Path) -> Result<Option<Connection>, Fa
             // An older schema: upgrade it once (a short write), then read.
             drop(conn);
             drop(open(path)?);
-            return open_read_only_unless_empty(path);
+            return open_read_only_if_any(path);
         }
         // An archive that cannot be written: read it as it is. The figure views are from
         // the first migrations; what came later is missing, and said.
@@ -598,21 +602,30 @@ pub struct Abandoned {
     pub lost: f64,
 }
 
+/// SQL: the simulated time at which the run `r` of a query ends (its warm-up and duration).
+pub const RUN_END: &str = "(json_extract(r.spec, '$.run.warmup') + r.duration)";
+
+/// SQL: the fraction of the run `r` done by simulated time `t` (at most 1), the progress
+/// `study status` counts a run by.
+pub fn run_fraction(t: &str) -> String {
+    format!("min(1.0, {t} / {RUN_END})")
+}
+
 /// The [`Abandoned`] runs of a study.
 pub fn abandoned_runs(conn: &Connection, study: &str) -> rusqlite::Result<Abandoned> {
     let me = host();
-    let mut q = conn.prepare_cached(
-        // From the running runs (index runs_state), few, to their studies. The progress terms
-        // are those of `commands::study_status`.
+    // From the running runs (index runs_state), few, to their studies. The progress is
+    // `study status`'s ([`run_fraction`]).
+    let mut q = conn.prepare_cached(&format!(
         "SELECT r.host, r.owner_pid, r.heartbeat,
-                min(1.0, coalesce(r.simulated_time, 0) / (json_extract(r.spec, '$.run.warmup') + r.duration))
-                - min(1.0, coalesce(r.resume_time, r.simulated_time, 0)
-                           / (json_extract(r.spec, '$.run.warmup') + r.duration))
+                {} - {}
          FROM runs r
          WHERE r.state = 'running' AND r.backend = 'local'
            AND EXISTS (SELECT 1 FROM study_runs s
                        WHERE s.run_id = r.id AND s.study = ?1 AND s.active = 1)",
-    )?;
+        run_fraction("coalesce(r.simulated_time, 0)"),
+        run_fraction("coalesce(r.resume_time, r.simulated_time, 0)"),
+    ))?;
     let rows = q.query_map([study], |r| {
         Ok((
             r.get::<_, Option<String>>(0)?,

@@ -148,7 +148,6 @@ pub async fn sweep(
     for r in &queue {
         work.add(&r.id, r.resume_time, run_end(&r.spec));
     }
-    let mut finished = already_done;
 
     let tty = std::io::stderr().is_terminal() && !opts.quiet;
     let bars = MultiProgress::with_draw_target(if tty {
@@ -156,19 +155,17 @@ pub async fn sweep(
     } else {
         ProgressDrawTarget::hidden()
     });
-    let runs_message = |finished: usize| format!("{finished}/{total} runs");
-    let overall = bars.add(
-        ProgressBar::new(work.total().ceil() as u64)
-            .with_style(
-                ProgressStyle::with_template(
-                    "{prefix} [{bar:30}] {msg}  elapsed {elapsed}  eta {eta}",
-                )
+    let overall = ProgressBar::new(0)
+        .with_style(
+            ProgressStyle::with_template("{prefix} [{bar:30}] {msg}  elapsed {elapsed}  eta {eta}")
                 .expect("valid template")
                 .progress_chars("=> "),
-            )
-            .with_prefix(study.to_string())
-            .with_message(runs_message(finished)),
-    );
+        )
+        .with_prefix(study.to_string());
+    // The runs ended (done, or failed for good), this sweep's and before it.
+    let ended = |done: usize, failed: usize| already_done + done + failed;
+    show(&overall, &work, ended(0, 0), total);
+    let overall = bars.add(overall);
     let worker_style = ProgressStyle::with_template("  {prefix} [{bar:20}] t = {pos}/{len} {msg}")
         .expect("valid template")
         .progress_chars("=> ");
@@ -198,7 +195,7 @@ pub async fn sweep(
                 Ok(None) => {
                     // Another sweep claimed it first: not this sweep's work.
                     work.remove(&run.id);
-                    overall.set_length(work.total().ceil() as u64);
+                    show(&overall, &work, ended(done, failed), total);
                     continue;
                 }
                 Err(e) => return Err(Failure::Runtime(format!("claiming {}: {e}", run.id))),
@@ -246,7 +243,7 @@ pub async fn sweep(
                     bar.set_position(p.beat.t as u64);
                 }
                 work.reach(&p.id, p.beat.t, p.beat.resume_from);
-                overall.set_position(work.done() as u64);
+                show(&overall, &work, ended(done, failed), total);
                 let due = last_beat.get(&p.id).is_none_or(|t| t.elapsed() > Duration::from_secs(2));
                 if due {
                     last_beat.insert(p.id.clone(), Instant::now());
@@ -274,12 +271,10 @@ pub async fn sweep(
                             .await
                             .map_err(|e| Failure::Runtime(format!("storing {id}: {e}")))?;
                         done += 1;
-                        finished += 1;
                         work.finish(&id);
-                        overall.set_position(work.done() as u64);
-                        overall.set_message(runs_message(finished));
+                        show(&overall, &work, ended(done, failed), total);
                         if !tty && !opts.quiet {
-                            eprintln!("[{finished}/{total}] done {id} ({wall:.1} s of wall time in all)");
+                            eprintln!("[{}/{total}] done {id} ({wall:.1} s of wall time in all)", ended(done, failed));
                         }
                     }
                     Outcome::Failed { error, deterministic, resume_from } => {
@@ -299,17 +294,15 @@ pub async fn sweep(
                             // Pending again (end_attempt): retried now, or, once the sweep
                             // is stopping, left for a resume as a stopped run is.
                             work.back_to_checkpoint(&id, resume_from);
-                            overall.set_length(work.total().ceil() as u64);
+                            show(&overall, &work, ended(done, failed), total);
                             if stopped.is_none() {
                                 tracing::warn!("run {id} attempt {attempt} failed, retrying: {error}");
                                 queue.push_back(retry);
                             }
                         } else {
                             failed += 1;
-                            finished += 1;
                             work.finish(&id);
-                            overall.set_position(work.done() as u64);
-                            overall.set_message(runs_message(finished));
+                            show(&overall, &work, ended(done, failed), total);
                             let line = if deterministic {
                                 format!("failed {id} (not retried: the spec itself fails): {error}")
                             } else {
@@ -328,7 +321,7 @@ pub async fn sweep(
                             .await
                             .map_err(|e| Failure::Runtime(format!("recording {id}: {e}")))?;
                         work.back_to_checkpoint(&id, resume_from);
-                        overall.set_length(work.total().ceil() as u64);
+                        show(&overall, &work, ended(done, failed), total);
                     }
                 }
             }
@@ -358,6 +351,14 @@ pub async fn sweep(
         stopped,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Shows the sweep's work on its bar: the simulated time done of all it has to do (whose rate
+/// gives the ETA), and the runs `ended` of the study's `total`.
+fn show(bar: &ProgressBar, work: &Work, ended: usize, total: usize) {
+    bar.set_length(work.total().ceil() as u64);
+    bar.set_position(work.done() as u64);
+    bar.set_message(format!("{ended}/{total} runs"));
 }
 
 /// The simulated time at which a run ends: its warm-up and its duration.

@@ -182,12 +182,7 @@ pub fn dry_run(
     let mut runs: Vec<&crate::studyfile::PlannedRun> = study.runs.iter().collect();
     runs.sort_by(|a, b| (&a.point, a.replica).cmp(&(&b.point, b.replica)));
     // A database not there yet, or an empty file, holds no runs: every run is submitted.
-    let conn = if db_path.exists() {
-        db::open_read_only_unless_empty(db_path)?
-    } else {
-        None
-    };
-    let ids: Vec<String> = if let Some(conn) = conn {
+    let ids: Vec<String> = if let Some(conn) = db::open_read_only_if_any(db_path)? {
         let plan = db::plan(&conn, file, study).map_err(err)?;
         if let Some(warning) = plan.other_file_warning(study, file, true) {
             eprintln!("{warning}");
